@@ -1,0 +1,47 @@
+"""extrutool: per-pixel extrusion mapping (Halli et al.) as an asset toolchain.
+
+The library API, in pipeline order::
+
+    emap = extrutool.bake("shape.png")                       # image -> extrusion map
+    extrutool.save_map(emap, "map.png")
+    asset = extrutool.apply("crate.obj", emap, depth=0.05)    # map + mesh -> asset
+    extrutool.save_asset(asset, "crate.glb")                  # asset -> glTF 2.0 binary
+    rgba = extrutool.preview("crate.glb", size=(512, 512))    # glTF -> H x W x 4 uint8
+"""
+
+__version__ = "0.1.0"
+
+from .apply import apply
+from .bake import ExtrutoolWarning, bake, shape_mask
+from .camera import Camera, frame_bounds
+from .errors import ExtrutoolError, InputError, UsageError
+from .extrusion_map import ExtrusionMap, load_map, save_map
+from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene, save_asset
+from .material import ExtrusionMaterial
+from .mesh import SurfaceMesh, load_mesh, surface_mesh
+from .preview import preview
+
+__all__ = [
+    "Camera",
+    "ExtrudedAsset",
+    "ExtrusionMap",
+    "ExtrusionMaterial",
+    "ExtrutoolError",
+    "ExtrutoolWarning",
+    "InputError",
+    "Scene",
+    "SurfaceMesh",
+    "UsageError",
+    "apply",
+    "asset_to_glb",
+    "bake",
+    "frame_bounds",
+    "load_map",
+    "load_mesh",
+    "load_scene",
+    "preview",
+    "save_asset",
+    "save_map",
+    "shape_mask",
+    "surface_mesh",
+]

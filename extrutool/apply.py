@@ -1,0 +1,51 @@
+"""Apply: an extrusion map and a mesh with UVs in, an asset ready to write as glTF out."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+
+from .extrusion_map import ExtrusionMap, load_map
+from .gltf_io import ExtrudedAsset
+from .material import DEFAULT_MAX_STEPS, ExtrusionMaterial
+from .mesh import SurfaceMesh, load_mesh
+
+DEFAULT_BASE_COLOR = (0.8, 0.8, 0.8, 1.0)
+
+
+def apply(
+    mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str],
+    extrusion_map: ExtrusionMap | str | os.PathLike[str],
+    *,
+    depth: float,
+    tiles: tuple[float, float] = (1.0, 1.0),
+    max_steps: int = DEFAULT_MAX_STEPS,
+    base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR,
+    name: str = "extrusion",
+) -> ExtrudedAsset:
+    """Give every triangle of ``mesh`` the extrusion material made from ``extrusion_map``.
+
+    ``depth`` is in scene units (metres). ``tiles`` repeats the map (u, v) times over the unit
+    UV square. Paths are loaded with :func:`~extrutool.mesh.load_mesh` and
+    :func:`~extrutool.extrusion_map.load_map`.
+    """
+    meshes = _meshes(mesh)
+    emap = extrusion_map if isinstance(extrusion_map, ExtrusionMap) else load_map(extrusion_map)
+    material = ExtrusionMaterial(
+        depth=float(depth),
+        max_distance=emap.max_distance,
+        map_size=emap.size,
+        tiles=(float(tiles[0]), float(tiles[1])),
+        tileable=emap.tileable,
+        max_steps=int(max_steps),
+        distance_method=emap.distance_method,
+    )
+    return ExtrudedAsset(meshes=meshes, extrusion_map=emap, material=material, base_color=tuple(base_color), name=name)
+
+
+def _meshes(mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str]) -> tuple[SurfaceMesh, ...]:
+    if isinstance(mesh, SurfaceMesh):
+        return (mesh,)
+    if isinstance(mesh, (str, os.PathLike)):
+        return tuple(load_mesh(mesh))
+    return tuple(mesh)

@@ -1,0 +1,118 @@
+"""Cameras: look-at view, perspective projection (vertical FOV in degrees), auto-framing.
+
+Pure numpy and OpenGL conventions (right-handed, clip z in [-w, w]); matrices are row-major
+numpy arrays, transposed on upload by the renderer.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+DEFAULT_FOV_DEG = 35.0
+#: The direction the auto-framed camera looks from: 35 degrees round from +Z towards +X and
+#: 30 degrees up, a three-quarter view that shows front, side and top of a box.
+DEFAULT_VIEW_DIRECTION = (
+    math.sin(math.radians(35)) * math.cos(math.radians(30)),
+    math.sin(math.radians(30)),
+    math.cos(math.radians(35)) * math.cos(math.radians(30)),
+)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A perspective camera. ``near``/``far`` of None are chosen from the scene bounds."""
+
+    eye: tuple[float, float, float]
+    target: tuple[float, float, float]
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    fov_deg: float = DEFAULT_FOV_DEG
+    near: float | None = None
+    far: float | None = None
+
+    def __post_init__(self) -> None:
+        values = (*self.eye, *self.target, *self.up, self.fov_deg)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError("camera values must be finite")
+        if not 0.0 < self.fov_deg < 180.0:
+            raise ValueError(f"field of view must be between 0 and 180 degrees, got {self.fov_deg}")
+        if np.linalg.norm(np.subtract(self.target, self.eye)) <= 0.0:
+            raise ValueError("camera eye and target must differ")
+
+    def view_matrix(self) -> np.ndarray:
+        """World-to-eye 4x4 matrix (the camera looks down -Z)."""
+        eye = np.asarray(self.eye, np.float64)
+        forward = np.asarray(self.target, np.float64) - eye
+        forward /= np.linalg.norm(forward)
+        up = np.asarray(self.up, np.float64)
+        right = np.cross(forward, up)
+        if np.linalg.norm(right) < 1e-9 * max(np.linalg.norm(up), 1e-300):
+            # Looking straight along "up": pick any perpendicular so the view stays defined.
+            fallback = np.array([0.0, 0.0, -1.0]) if abs(forward[2]) < 0.9 else np.array([0.0, 1.0, 0.0])
+            right = np.cross(forward, fallback)
+        right /= np.linalg.norm(right)
+        true_up = np.cross(right, forward)
+        view = np.eye(4)
+        view[0, :3], view[1, :3], view[2, :3] = right, true_up, -forward
+        view[:3, 3] = -view[:3, :3] @ eye
+        return view
+
+    def projection_matrix(self, aspect: float) -> np.ndarray:
+        """OpenGL perspective matrix for width/height ``aspect`` (needs near and far)."""
+        if self.near is None or self.far is None:
+            raise ValueError("near and far planes are not set; use with_clip_planes()")
+        f = 1.0 / math.tan(math.radians(self.fov_deg) / 2.0)
+        near, far = self.near, self.far
+        return np.array(
+            [
+                [f / aspect, 0.0, 0.0, 0.0],
+                [0.0, f, 0.0, 0.0],
+                [0.0, 0.0, (far + near) / (near - far), 2.0 * far * near / (near - far)],
+                [0.0, 0.0, -1.0, 0.0],
+            ]
+        )
+
+    def view_projection(self, aspect: float) -> np.ndarray:
+        return self.projection_matrix(aspect) @ self.view_matrix()
+
+    def with_clip_planes(self, bounds: np.ndarray) -> Camera:
+        """Fill in unset near/far so that the box ``bounds`` (2 x 3) lies between them."""
+        if self.near is not None and self.far is not None:
+            return self
+        corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
+        eye_space = (self.view_matrix() @ np.c_[corners, np.ones(8)].T)[:3].T
+        depths = -eye_space[:, 2]
+        far = max(float(depths.max()) * 1.05, 1e-3)
+        near = max(float(depths.min()) * 0.95, far * 1e-4)
+        return replace(
+            self, near=self.near if self.near is not None else near, far=self.far if self.far is not None else far
+        )
+
+
+def frame_bounds(
+    bounds: np.ndarray,
+    aspect: float = 1.0,
+    *,
+    eye: tuple[float, float, float] | None = None,
+    target: tuple[float, float, float] | None = None,
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    fov_deg: float = DEFAULT_FOV_DEG,
+) -> Camera:
+    """A camera that shows the whole box ``bounds`` (2 x 3); given values are kept as they are.
+
+    Without ``eye`` the camera sits on :data:`DEFAULT_VIEW_DIRECTION` from the target, far
+    enough for the bounding sphere to fit both the vertical and the horizontal field of view.
+    """
+    centre = bounds.mean(axis=0)
+    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-6)
+    aim = centre if target is None else np.asarray(target, np.float64)
+    if eye is None:
+        half_fov = math.radians(fov_deg) / 2.0
+        half_fov = min(half_fov, math.atan(math.tan(half_fov) * aspect))
+        distance = radius / math.sin(half_fov) + float(np.linalg.norm(aim - centre))
+        eye_point = aim + np.asarray(DEFAULT_VIEW_DIRECTION) * distance
+    else:
+        eye_point = np.asarray(eye, np.float64)
+    return Camera(tuple(map(float, eye_point)), tuple(map(float, aim)), tuple(map(float, up)), float(fov_deg))

@@ -1,0 +1,257 @@
+"""The ``extrutool`` command: a thin layer over the library, whose defaults it shows.
+
+Errors a user can fix print one line, ``extrutool: error: FILE: problem``, and exit with
+status 2 (bad usage) or 1 (bad input), with no traceback and no output file left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import warnings
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from . import __version__
+from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD
+from .camera import DEFAULT_FOV_DEG
+from .errors import ExtrutoolError, UsageError
+from .fileio import check_output_path
+from .material import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
+from .preview import DEFAULT_SIZE
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but usage errors are one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
+    parts = text.replace("x", ",").split(",") if what == "size" else text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != count or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"invalid {what} {text!r}: expected {count} comma-separated numbers")
+    return values
+
+
+def _vector(text: str) -> tuple[float, float, float]:
+    return _floats(text, 3, "vector X,Y,Z")  # type: ignore[return-value]
+
+
+def _tiles(text: str) -> tuple[float, float]:
+    values = _floats(text, 2, "tiles U,V")
+    if min(values) <= 0:
+        raise argparse.ArgumentTypeError(f"invalid tiles {text!r}: both counts must be positive")
+    return values  # type: ignore[return-value]
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(p) for p in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid size {text!r}: expected WIDTHxHEIGHT, e.g. 512x512") from None
+    if not (1 <= width <= 16384 and 1 <= height <= 16384):
+        raise argparse.ArgumentTypeError(f"invalid size {text!r}: each side must be 1 to 16384 pixels")
+    return width, height
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _steps(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid step count {text!r}") from None
+    if not 1 <= value <= MAX_STEPS_LIMIT:
+        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_STEPS_LIMIT}, got {value}")
+    return value
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid threshold {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text!r}")
+    return value
+
+
+def _require_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
+    if path.suffix.lower() not in suffixes:
+        raise UsageError(f"output must be a {' or '.join(suffixes)} file", path)
+
+
+def _run_bake(args: argparse.Namespace) -> None:
+    from .bake import bake
+    from .extrusion_map import bits_for_path, save_map
+
+    output = check_output_path(args.output, args.shape)
+    bits = bits_for_path(output, args.bits)
+    save_map(bake(args.shape, threshold=args.threshold, max_distance=args.max_distance), output, bits)
+
+
+def _run_apply(args: argparse.Namespace) -> None:
+    from .apply import apply
+    from .gltf_io import save_asset
+
+    output = check_output_path(args.output, args.mesh, args.map)
+    _require_suffix(output, (".glb",))
+    color = (*args.color, 1.0)
+    save_asset(
+        apply(args.mesh, args.map, depth=args.depth, tiles=args.tiles, max_steps=args.max_steps, base_color=color),
+        output,
+    )
+
+
+def _run_preview(args: argparse.Namespace) -> None:
+    from .images import write_image
+    from .preview import preview
+
+    output = check_output_path(args.output, args.asset)
+    _require_suffix(output, (".png",))
+    try:
+        pixels = preview(
+            args.asset, size=args.size, eye=args.eye, target=args.target, up=args.up, fov_deg=args.fov, light=args.light
+        )
+    except ValueError as error:  # a camera that cannot be built from the flags given
+        raise UsageError(str(error)) from None
+    write_image(pixels, output)
+
+
+def _run_demo(args: argparse.Namespace) -> None:
+    from .demo import run_demo
+
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError("demo output must be a folder", folder)
+    outputs = run_demo(folder)
+    print(f"wrote {outputs.extrusion_map}, {outputs.asset} and {outputs.preview}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="extrutool", description="Per-pixel extrusion mapping: bake, apply, preview.")
+    parser.add_argument("--version", action="version", version=f"extrutool {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+
+    def command(name: str, help_text: str, run: Callable[[argparse.Namespace], None]) -> argparse.ArgumentParser:
+        sub = commands.add_parser(name, help=help_text, description=help_text)
+        sub.set_defaults(run=run)
+        return sub
+
+    bake = command("bake", "Bake a shape image into an RGBA extrusion map (shape, distance, gradient).", _run_bake)
+    bake.add_argument("shape", metavar="SHAPE", help="shape image (PNG, JPEG, TIFF, EXR); white or opaque is shape")
+    bake.add_argument("-o", "--output", required=True, metavar="MAP", help="map to write: .png (8 or 16 bit) or .exr")
+    bake.add_argument(
+        "--threshold", type=_fraction, default=DEFAULT_THRESHOLD, help="shape above this level (default %(default)s)"
+    )
+    bake.add_argument(
+        "--max-distance",
+        type=_positive,
+        default=DEFAULT_MAX_DISTANCE,
+        metavar="PX",
+        help="distance in texels that the B channel's 1.0 stands for (default %(default)s)",
+    )
+    bake.add_argument("--bits", type=int, choices=(8, 16), help="PNG bits per channel (default 8)")
+
+    apply = command("apply", "Apply an extrusion map to a mesh with UVs and write glTF 2.0 binary.", _run_apply)
+    apply.add_argument("mesh", metavar="MESH", help="mesh with TEXCOORD_0: .glb, .gltf or .obj")
+    apply.add_argument("-m", "--map", required=True, metavar="MAP", help="extrusion map from 'extrutool bake'")
+    apply.add_argument("-o", "--output", required=True, metavar="OUT.glb", help="asset to write")
+    apply.add_argument(
+        "--depth", type=_positive, required=True, metavar="D", help="extrusion depth in scene units (metres)"
+    )
+    apply.add_argument(
+        "--tiles",
+        type=_tiles,
+        default=(1.0, 1.0),
+        metavar="U,V",
+        help="map repetitions over the UV square (default 1,1)",
+    )
+    apply.add_argument(
+        "--max-steps",
+        type=_steps,
+        default=DEFAULT_MAX_STEPS,
+        metavar="N",
+        help="march step budget (default %(default)s)",
+    )
+    apply.add_argument(
+        "--color", type=_vector, default=(0.8, 0.8, 0.8), metavar="R,G,B", help="base colour (default 0.8,0.8,0.8)"
+    )
+
+    preview = command("preview", "Render a glTF asset headless (EGL) to an RGBA PNG.", _run_preview)
+    preview.add_argument("asset", metavar="ASSET", help=".glb or .gltf asset")
+    preview.add_argument("-o", "--output", required=True, metavar="OUT.png", help="image to write")
+    preview.add_argument(
+        "--size",
+        type=_size,
+        default=DEFAULT_SIZE,
+        metavar="WxH",
+        help=f"image size (default {DEFAULT_SIZE[0]}x{DEFAULT_SIZE[1]})",
+    )
+    preview.add_argument("--eye", type=_vector, metavar="X,Y,Z", help="camera position (default: frames the asset)")
+    preview.add_argument(
+        "--target", type=_vector, metavar="X,Y,Z", help="point looked at (default: the asset's centre)"
+    )
+    preview.add_argument(
+        "--up", type=_vector, default=(0.0, 1.0, 0.0), metavar="X,Y,Z", help="up direction (default 0,1,0)"
+    )
+    preview.add_argument(
+        "--fov",
+        type=_positive,
+        default=DEFAULT_FOV_DEG,
+        metavar="DEG",
+        help="vertical field of view (default %(default)s)",
+    )
+    preview.add_argument(
+        "--light",
+        type=_vector,
+        metavar="X,Y,Z",
+        help="direction towards the light (default: over the viewer's left shoulder)",
+    )
+
+    demo = command("demo", "Run the whole pipeline on the built-in assets.", _run_demo)
+    demo.add_argument(
+        "--out", default="extrutool-demo", metavar="DIR", help="folder to write into (default %(default)s)"
+    )
+    return parser
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"extrutool: warning: {message}", file=sys.stderr)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    warnings.showwarning = _show_warning
+    try:
+        args.run(args)
+    except ExtrutoolError as error:
+        print(f"extrutool: error: {error}", file=sys.stderr)
+        return error.exit_status
+    except MemoryError:
+        print("extrutool: error: out of memory", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,163 @@
+"""The extrusion map: the paper's single RGBA texture, its metadata, and its files.
+
+Layout (DESIGN.md): A is the shape (1 inside), B the Euclidean distance to the shape in texels
+divided by ``max_distance`` and clamped to 1 (0 inside), R and G the unit gradient of the
+distance field remapped from [-1, 1] to [0, 1]. Image row 0 is v = 0. Stored distances are
+quantised *down*, so a march that trusts the stored value never oversteps.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, UsageError
+from .images import read_image, write_image
+
+#: Version of the metadata written into map files (``extrutool:version``).
+MAP_FORMAT_VERSION = 1
+
+#: How the B channel was computed. "exact": the exact Euclidean distance from a texel's centre
+#: to the nearest shape texel's centre (the paper's EDT, without 4SED's approximation).
+DISTANCE_METHODS = ("exact",)
+
+#: Bit depths a map can be stored at, by file suffix.
+PNG_BITS = (8, 16)
+
+
+@dataclass(frozen=True)
+class ExtrusionMap:
+    """An extrusion map held as float channels plus the metadata a renderer needs.
+
+    ``shape`` is boolean (H x W); ``distance`` is in texels (0 inside, at most ``max_distance``
+    once stored); ``gradient`` is H x W x 2, unit length, x along +u (columns) and y along +v
+    (rows), pointing away from the shape.
+    """
+
+    shape: np.ndarray
+    distance: np.ndarray
+    gradient: np.ndarray
+    max_distance: float
+    tileable: bool = False
+    distance_method: str = "exact"
+
+    def __post_init__(self) -> None:
+        if self.shape.ndim != 2 or self.distance.shape != self.shape.shape:
+            raise ValueError("shape and distance must be 2-D arrays of the same size")
+        if self.gradient.shape != (*self.shape.shape, 2):
+            raise ValueError("gradient must be H x W x 2")
+        if not (math.isfinite(self.max_distance) and self.max_distance > 0):
+            raise ValueError(f"max_distance must be a positive number, got {self.max_distance}")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in texels."""
+        return self.shape.shape[1], self.shape.shape[0]
+
+    def metadata(self) -> dict[str, str]:
+        """The key/value metadata stored in the map's file."""
+        width, height = self.size
+        return {
+            "extrutool:version": str(MAP_FORMAT_VERSION),
+            "extrutool:maxDistance": repr(float(self.max_distance)),
+            "extrutool:tileable": "true" if self.tileable else "false",
+            "extrutool:distanceMethod": self.distance_method,
+            "extrutool:size": f"{width}x{height}",
+        }
+
+    def to_rgba(self, bits: int = 8) -> np.ndarray:
+        """Pack into the paper's RGBA layout as uint8 (bits=8), uint16 (16) or float32 (32)."""
+        normalised = np.clip(self.distance / np.float32(self.max_distance), 0.0, 1.0)
+        gradient = np.clip(self.gradient * 0.5 + 0.5, 0.0, 1.0)
+        if bits == 32:
+            rgba = np.empty((*self.shape.shape, 4), np.float32)
+            rgba[..., 0:2] = gradient
+            rgba[..., 2] = normalised
+            rgba[..., 3] = self.shape
+            return rgba
+        if bits not in PNG_BITS:
+            raise ValueError(f"bits must be 8, 16 or 32, got {bits}")
+        top = (1 << bits) - 1
+        dtype = np.uint8 if bits == 8 else np.uint16
+        rgba = np.empty((*self.shape.shape, 4), dtype)
+        rgba[..., 0:2] = np.rint(gradient * top)  # a direction: nearest is best
+        # Distances round *down*: a stored value never exceeds the true distance, so a march
+        # that trusts it cannot step through a wall. float64 keeps the scaling error far below
+        # one level.
+        levels = np.clip(self.distance.astype(np.float64) * (top / float(self.max_distance)), 0, top)
+        rgba[..., 2] = np.floor(levels)
+        rgba[..., 3] = np.where(self.shape, top, 0)
+        return rgba
+
+
+def map_from_rgba(rgba: np.ndarray, metadata: dict[str, str], origin: str | os.PathLike[str]) -> ExtrusionMap:
+    """Rebuild a map from its RGBA pixels (floats in [0, 1]) and file metadata."""
+    if rgba.ndim != 3 or rgba.shape[2] != 4:
+        channels = 1 if rgba.ndim == 2 else rgba.shape[2]
+        raise InputError(f"an extrusion map has 4 channels (RGBA), this image has {channels}", origin)
+    max_distance = parse_max_distance(metadata.get("extrutool:maxDistance"), origin)
+    version = metadata.get("extrutool:version", str(MAP_FORMAT_VERSION))
+    if version != str(MAP_FORMAT_VERSION):
+        raise InputError(
+            f"extrusion map format version {version} is not supported (this is {MAP_FORMAT_VERSION})", origin
+        )
+    method = metadata.get("extrutool:distanceMethod", "exact")
+    if method not in DISTANCE_METHODS:
+        raise InputError(f"unknown distance method {method!r} in map metadata", origin)
+    gradient = rgba[..., 0:2].astype(np.float32) * 2.0 - 1.0
+    length = np.linalg.norm(gradient, axis=-1, keepdims=True)
+    gradient = np.where(length > 1e-6, gradient / np.maximum(length, 1e-6), np.float32([1.0, 0.0]))
+    return ExtrusionMap(
+        shape=rgba[..., 3] >= 0.5,
+        distance=(rgba[..., 2] * np.float32(max_distance)).astype(np.float32),
+        gradient=gradient.astype(np.float32),
+        max_distance=max_distance,
+        tileable=metadata.get("extrutool:tileable", "false").lower() == "true",
+        distance_method=method,
+    )
+
+
+def parse_max_distance(text: str | None, origin: str | os.PathLike[str]) -> float:
+    """Parse and check the ``maxDistance`` a map file carries."""
+    if text is None:
+        raise InputError(
+            "not an extrutool extrusion map (no extrutool:maxDistance metadata); make one with 'extrutool bake'", origin
+        )
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"invalid extrutool:maxDistance {text!r}", origin) from None
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"invalid extrutool:maxDistance {text!r}: must be a positive number", origin)
+    return value
+
+
+def bits_for_path(path: str | os.PathLike[str], bits: int | None) -> int:
+    """Choose the storage precision from the file suffix and an optional request."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".png":
+        chosen = 8 if bits is None else bits
+        if chosen not in PNG_BITS:
+            raise UsageError(f"PNG maps hold 8 or 16 bits per channel, not {chosen}", path)
+        return chosen
+    if suffix == ".exr":
+        if bits not in (None, 32):
+            raise UsageError("EXR maps are stored as 32-bit float", path)
+        return 32
+    raise UsageError("extrusion maps are written as .png (8 or 16 bit) or .exr (float)", path)
+
+
+def save_map(extrusion_map: ExtrusionMap, path: str | os.PathLike[str], bits: int | None = None) -> Path:
+    """Write the map atomically: 8-bit PNG by default, 16-bit PNG, or float EXR."""
+    chosen = bits_for_path(path, bits)
+    return write_image(extrusion_map.to_rgba(chosen), path, extrusion_map.metadata())
+
+
+def load_map(path: str | os.PathLike[str]) -> ExtrusionMap:
+    """Read a map written by :func:`save_map` (or any RGBA image carrying the metadata)."""
+    image = read_image(path)
+    return map_from_rgba(image.pixels, image.metadata, path)

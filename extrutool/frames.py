@@ -1,0 +1,45 @@
+"""Per-vertex texture-space frames that keep the real world-per-UV scale.
+
+The march needs, at each point, how far the surface moves in the world per unit of u and of v:
+the derivatives dP/du and dP/dv, *not* unit tangents. With them the view ray is expressed in
+(u, v, depth) units exactly, so a 2 m quad with a 0.1 m depth looks like real 0.1 m extrusions
+whatever its UV scale, and mirrored UVs give the mirror image (the derivatives point whichever
+way the UVs run; no handedness bit is needed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def uv_derivatives(positions: np.ndarray, uvs: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """dP/du and dP/dv per vertex (N x 3 each, float32), area-weighted over adjacent faces.
+
+    Each triangle's affine map from UV to position gives its exact derivatives (Lengyel's
+    construction, without normalising). Faces with degenerate UVs (zero UV area) contribute
+    nothing; a vertex touching only such faces gets zero vectors, which the renderer treats as
+    "no extrusion here" instead of dividing by zero.
+    """
+    p = positions[indices].astype(np.float64)
+    t = uvs[indices].astype(np.float64)
+    edge1, edge2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    duv1, duv2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    det = duv1[:, 0] * duv2[:, 1] - duv2[:, 0] * duv1[:, 1]
+    uv_scale = np.maximum(np.abs(duv1).max(axis=1), np.abs(duv2).max(axis=1))
+    valid = np.abs(det) > 1e-12 * np.maximum(uv_scale * uv_scale, 1e-30)
+    safe_det = np.where(valid, det, 1.0)
+    dpdu = (edge1 * duv2[:, 1:2] - edge2 * duv1[:, 1:2]) / safe_det[:, None]
+    dpdv = (edge2 * duv1[:, 0:1] - edge1 * duv2[:, 0:1]) / safe_det[:, None]
+    area = 0.5 * np.linalg.norm(np.cross(edge1, edge2), axis=1)
+    weight = np.where(valid, area, 0.0)
+
+    count = len(positions)
+    sum_u, sum_v, sum_w = np.zeros((count, 3)), np.zeros((count, 3)), np.zeros(count)
+    for corner in range(3):
+        vertex = indices[:, corner]
+        np.add.at(sum_u, vertex, dpdu * weight[:, None])
+        np.add.at(sum_v, vertex, dpdv * weight[:, None])
+        np.add.at(sum_w, vertex, weight)
+    has_frame = sum_w > 0
+    scale = np.where(has_frame, 1.0 / np.where(has_frame, sum_w, 1.0), 0.0)[:, None]
+    return (sum_u * scale).astype(np.float32), (sum_v * scale).astype(np.float32)

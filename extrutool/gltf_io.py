@@ -1,0 +1,431 @@
+"""glTF 2.0 in and out: the asset ``apply`` writes and the scene ``preview`` renders.
+
+Writing builds one binary glTF with every primitive, the extrusion map and the viewer fallback
+(the shape as an alpha mask) embedded. Reading walks the default scene's node tree, decodes
+accessors with bounds checks and resolves each material's extrutool extras, so the preview
+renders exactly what was shipped.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import struct
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from . import __version__
+from .errors import InputError
+from .extrusion_map import ExtrusionMap
+from .fileio import readable_file, write_bytes_atomic
+from .images import decode_image_bytes, encode_image
+from .material import EXTRAS_KEY, ExtrusionMaterial, material_from_extras
+from .mesh import SurfaceMesh, surface_mesh
+
+ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
+FLOAT, UNSIGNED_INT = 5126, 5125
+NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, REPEAT = 9728, 9729, 9987, 10497
+TEXTURE_TRANSFORM = "KHR_texture_transform"
+
+#: Extensions this reader understands; an asset *requiring* any other is refused.
+SUPPORTED_REQUIRED_EXTENSIONS = frozenset({TEXTURE_TRANSFORM})
+
+
+@dataclass(frozen=True)
+class ExtrudedAsset:
+    """What ``apply`` produces: meshes carrying one extrusion material, ready to write."""
+
+    meshes: tuple[SurfaceMesh, ...]
+    extrusion_map: ExtrusionMap
+    material: ExtrusionMaterial
+    base_color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+    name: str = "extrusion"
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One drawable primitive in world space, with its extrusion parameters if it has any."""
+
+    mesh: SurfaceMesh
+    base_color: tuple[float, float, float, float]
+    extrusion: ExtrusionMaterial | None = None
+    map_pixels: np.ndarray | None = None  # H x W x 4 as stored: uint8 levels, or float32 in [0, 1]
+    double_sided: bool = False
+
+
+@dataclass(frozen=True)
+class Scene:
+    primitives: tuple[Primitive, ...]
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """Bounds of all geometry, grown by the extrusion depth (the volume under the surface)."""
+        lows, highs = [], []
+        for primitive in self.primitives:
+            box = primitive.mesh.bounds
+            grow = primitive.extrusion.depth if primitive.extrusion else 0.0
+            lows.append(box[0] - grow)
+            highs.append(box[1] + grow)
+        return np.stack([np.min(lows, axis=0), np.max(highs, axis=0)])
+
+
+# ---------------------------------------------------------------------------------------------
+# Writing
+
+
+class _BinaryBuilder:
+    """Accumulates 4-byte-aligned buffer views in one binary buffer."""
+
+    def __init__(self, gltf: pygltflib.GLTF2) -> None:
+        self.gltf = gltf
+        self.blob = bytearray()
+
+    def view(self, data: bytes, target: int | None = None) -> int:
+        self.blob.extend(b"\0" * (-len(self.blob) % 4))
+        self.gltf.bufferViews.append(
+            pygltflib.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target)
+        )
+        self.blob.extend(data)
+        return len(self.gltf.bufferViews) - 1
+
+    def accessor(self, array: np.ndarray, kind: str, target: int, with_bounds: bool = False) -> int:
+        component = UNSIGNED_INT if array.dtype == np.uint32 else FLOAT
+        view = self.view(np.ascontiguousarray(array).tobytes(), target)
+        columns = array.reshape(len(array), -1)
+        self.gltf.accessors.append(
+            pygltflib.Accessor(
+                bufferView=view,
+                componentType=component,
+                count=len(columns) if kind != "SCALAR" else array.size,
+                type=kind,
+                min=columns.min(axis=0).tolist() if with_bounds else None,
+                max=columns.max(axis=0).tolist() if with_bounds else None,
+            )
+        )
+        return len(self.gltf.accessors) - 1
+
+    def png_image(self, pixels: np.ndarray, name: str, metadata: dict[str, str] | None = None) -> int:
+        with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+            tmp = Path(folder) / "image.png"
+            encode_image(pixels, tmp, metadata)
+            data = tmp.read_bytes()
+        self.gltf.images.append(pygltflib.Image(bufferView=self.view(data), mimeType="image/png", name=name))
+        return len(self.gltf.images) - 1
+
+
+def asset_to_glb(asset: ExtrudedAsset) -> bytes:
+    """Serialise ``asset`` as a binary glTF 2.0 file."""
+    gltf = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0", generator=f"extrutool {__version__}"),
+        scene=0,
+        scenes=[pygltflib.Scene(nodes=[])],
+        extensionsUsed=[],
+        extensionsRequired=[],
+    )
+    builder = _BinaryBuilder(gltf)
+    tiles = tuple(float(t) for t in asset.material.tiles)
+    emap = asset.extrusion_map
+
+    # The fallback any viewer shows: the shape as an alpha mask, tiled like the extrusion.
+    fallback = np.full((*emap.shape.shape, 4), 255, np.uint8)
+    fallback[..., 3] = np.where(emap.shape, 255, 0)
+    fallback_image = builder.png_image(fallback, "shape mask")
+    map_image = builder.png_image(emap.to_rgba(8), "extrusion map", emap.metadata())
+    gltf.samplers = [
+        pygltflib.Sampler(magFilter=LINEAR, minFilter=LINEAR_MIPMAP_LINEAR, wrapS=REPEAT, wrapT=REPEAT),
+        pygltflib.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=REPEAT, wrapT=REPEAT),
+    ]
+    gltf.textures = [
+        pygltflib.Texture(sampler=0, source=fallback_image, name="shape mask"),
+        pygltflib.Texture(sampler=1, source=map_image, name="extrusion map"),
+    ]
+    base_texture = pygltflib.TextureInfo(index=0, texCoord=asset.material.tex_coord)
+    if tiles != (1.0, 1.0):
+        base_texture.extensions = {TEXTURE_TRANSFORM: {"scale": list(tiles)}}
+        gltf.extensionsUsed.append(TEXTURE_TRANSFORM)
+    gltf.materials = [
+        pygltflib.Material(
+            name=asset.name,
+            pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+                baseColorFactor=list(asset.base_color),
+                baseColorTexture=base_texture,
+                metallicFactor=0.0,
+                roughnessFactor=0.8,
+            ),
+            alphaMode="MASK",
+            alphaCutoff=0.5,
+            extras={EXTRAS_KEY: asset.material.to_extras(map_texture_index=1)},
+        )
+    ]
+    for mesh in asset.meshes:
+        attributes = pygltflib.Attributes(
+            POSITION=builder.accessor(mesh.positions, "VEC3", ARRAY_BUFFER, with_bounds=True),
+            NORMAL=builder.accessor(mesh.normals, "VEC3", ARRAY_BUFFER),
+            TEXCOORD_0=builder.accessor(mesh.uvs, "VEC2", ARRAY_BUFFER),
+        )
+        indices = builder.accessor(mesh.indices.reshape(-1), "SCALAR", ELEMENT_ARRAY_BUFFER)
+        gltf.meshes.append(
+            pygltflib.Mesh(
+                name=mesh.name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, material=0)]
+            )
+        )
+        gltf.nodes.append(pygltflib.Node(mesh=len(gltf.meshes) - 1, name=mesh.name))
+        gltf.scenes[0].nodes.append(len(gltf.nodes) - 1)
+    builder.blob.extend(b"\0" * (-len(builder.blob) % 4))
+    gltf.buffers = [pygltflib.Buffer(byteLength=len(builder.blob))]
+    gltf.set_binary_blob(bytes(builder.blob))
+    return b"".join(gltf.save_to_bytes())
+
+
+def save_asset(asset: ExtrudedAsset, path: str | os.PathLike[str]) -> Path:
+    """Write ``asset`` to ``path`` (.glb) atomically."""
+    return write_bytes_atomic(path, asset_to_glb(asset))
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading
+
+_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
+
+
+class _Reader:
+    def __init__(self, gltf: pygltflib.GLTF2, origin: Path, blob: bytes | None) -> None:
+        self.gltf, self.origin, self.blob = gltf, origin, blob
+        self._buffers: dict[int, bytes] = {}
+
+    def fail(self, problem: str) -> InputError:
+        return InputError(problem, self.origin)
+
+    def item(self, items: list, index: object, kind: str):
+        if not isinstance(index, int) or isinstance(index, bool) or not 0 <= index < len(items or []):
+            raise self.fail(f"{kind} index {index!r} is out of range")
+        return items[index]
+
+    def buffer(self, index: int) -> bytes:
+        if index not in self._buffers:
+            buffer = self.item(self.gltf.buffers, index, "buffer")
+            self._buffers[index] = self._buffer_bytes(buffer, index)
+        return self._buffers[index]
+
+    def _buffer_bytes(self, buffer: pygltflib.Buffer, index: int) -> bytes:
+        uri = buffer.uri
+        if uri is None:
+            if index != 0 or self.blob is None:
+                raise self.fail(f"buffer {index} has no uri and there is no GLB binary chunk")
+            data = self.blob
+        elif uri.startswith("data:"):
+            _, _, payload = uri.partition(",")
+            if ";base64" not in uri.split(",", 1)[0]:
+                raise self.fail(f"buffer {index}: only base64 data URIs are supported")
+            try:
+                data = base64.b64decode(payload, validate=True)
+            except ValueError:
+                raise self.fail(f"buffer {index}: data URI is not valid base64") from None
+        else:
+            data = self._external(uri, f"buffer {index}")
+        if buffer.byteLength is None or len(data) < buffer.byteLength:
+            raise self.fail(f"buffer {index} declares {buffer.byteLength} bytes but holds {len(data)}")
+        return data[: buffer.byteLength]
+
+    def _external(self, uri: str, what: str) -> bytes:
+        from urllib.parse import unquote, urlparse
+
+        if urlparse(uri).scheme:
+            raise self.fail(f"{what}: external URI {uri!r} is not a relative file path; refusing to fetch it")
+        relative = Path(unquote(uri))
+        folder = self.origin.resolve().parent
+        resolved = (folder / relative).resolve()
+        if relative.is_absolute() or folder not in resolved.parents:
+            raise self.fail(f"{what}: URI {uri!r} points outside the asset's folder")
+        if not resolved.is_file():
+            raise self.fail(f"{what}: file {uri!r} not found beside the asset")
+        return resolved.read_bytes()
+
+    def view_bytes(self, index: int) -> tuple[bytes, pygltflib.BufferView]:
+        view = self.item(self.gltf.bufferViews, index, "bufferView")
+        data = self.buffer(view.buffer)
+        start, length = view.byteOffset or 0, view.byteLength
+        if length is None or start < 0 or start + length > len(data):
+            raise self.fail(f"bufferView {index} runs past the end of buffer {view.buffer}")
+        return data[start : start + length], view
+
+    def accessor(self, index: int, expect: tuple[str, ...]) -> np.ndarray:
+        accessor = self.item(self.gltf.accessors, index, "accessor")
+        if accessor.type not in expect:
+            raise self.fail(f"accessor {index} has type {accessor.type}, expected {' or '.join(expect)}")
+        if accessor.sparse is not None:
+            raise self.fail(f"accessor {index} is sparse, which this reader does not support")
+        dtype = _COMPONENTS.get(accessor.componentType)
+        if dtype is None:
+            raise self.fail(f"accessor {index} has unknown componentType {accessor.componentType}")
+        width, count = _WIDTHS[accessor.type], accessor.count or 0
+        if accessor.bufferView is None:
+            return np.zeros((count, width), np.float32)
+        data, view = self.view_bytes(accessor.bufferView)
+        itemsize = np.dtype(dtype).itemsize
+        stride = view.byteStride or itemsize * width
+        start = accessor.byteOffset or 0
+        needed = start + (count - 1) * stride + itemsize * width if count else 0
+        if count < 0 or needed > len(data):
+            raise self.fail(f"accessor {index} needs {needed} bytes but its bufferView holds {len(data)}")
+        raw = np.lib.stride_tricks.as_strided(
+            np.frombuffer(data, np.uint8, count=len(data) - start, offset=start) if count else np.zeros(0, np.uint8),
+            shape=(count, width * itemsize),
+            strides=(stride, 1),
+        )
+        values = np.ascontiguousarray(raw).view(dtype).reshape(count, width)
+        if accessor.normalized and dtype != np.float32:
+            top = float(np.iinfo(dtype).max)
+            values = np.maximum(values.astype(np.float32) / top, -1.0)
+        return values
+
+    def texture_pixels(self, texture_index: int) -> np.ndarray:
+        texture = self.item(self.gltf.textures, texture_index, "texture")
+        image = self.item(self.gltf.images, texture.source, "image")
+        if image.bufferView is not None:
+            data, _ = self.view_bytes(image.bufferView)
+        elif image.uri and image.uri.startswith("data:"):
+            data = base64.b64decode(image.uri.partition(",")[2])
+        elif image.uri:
+            data = self._external(image.uri, f"image {texture.source}")
+        else:
+            raise self.fail(f"image {texture.source} has neither bufferView nor uri")
+        suffix = ".png" if data[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
+        image = decode_image_bytes(data, suffix, self.origin)
+        if image.bits == 8:  # keep 8-bit maps as their exact stored levels
+            return np.rint(image.pixels * 255.0).astype(np.uint8)
+        return image.pixels
+
+
+def _node_matrix(node: pygltflib.Node) -> np.ndarray:
+    if node.matrix is not None:
+        return np.asarray(node.matrix, np.float64).reshape(4, 4).T  # glTF stores column-major
+    translation = np.asarray(node.translation or (0, 0, 0), np.float64)
+    x, y, z, w = node.rotation or (0, 0, 0, 1)
+    rotation = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    matrix = np.eye(4)
+    matrix[:3, :3] = rotation * np.asarray(node.scale or (1, 1, 1), np.float64)
+    matrix[:3, 3] = translation
+    return matrix
+
+
+def _parse(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
+    data = path.read_bytes()
+    try:
+        if data[:4] == b"glTF":
+            if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
+                raise ValueError("GLB header length does not match the file size")
+            gltf = pygltflib.GLTF2.load_from_bytes(data)
+            return gltf, gltf.binary_blob()
+        json.loads(data.decode("utf-8"))
+        gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
+        return gltf, None
+    except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
+        raise InputError(
+            f"not a valid glTF file ({str(error).splitlines()[0][:160] or type(error).__name__})", path
+        ) from None
+
+
+def load_scene(path: str | os.PathLike[str]) -> Scene:
+    """Read a .glb or .gltf into world-space primitives, with extrusion materials resolved."""
+    p = readable_file(path)
+    gltf, blob = _parse(p)
+    if not gltf.asset or not str(gltf.asset.version).startswith("2."):
+        raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", p)
+    unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
+    if unsupported:
+        raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
+    reader = _Reader(gltf, p, blob)
+    primitives: list[Primitive] = []
+    materials: dict[int, tuple] = {}
+
+    def resolve_material(index: int | None) -> tuple:
+        if index not in materials:
+            if index is None:
+                materials[index] = ((0.8, 0.8, 0.8, 1.0), None, None, False)
+            else:
+                material = reader.item(gltf.materials, index, "material")
+                pbr = material.pbrMetallicRoughness
+                color = tuple(pbr.baseColorFactor) if pbr and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
+                parsed = material_from_extras(material.extras, p, material.name or f"#{index}")
+                pixels = None
+                extrusion = None
+                if parsed is not None:
+                    extrusion, texture_index = parsed
+                    pixels = reader.texture_pixels(texture_index)
+                    if pixels.shape[2] != 4:
+                        raise InputError(f"material {material.name!r}: extrusion map must be RGBA", p)
+                    if (pixels.shape[1], pixels.shape[0]) != extrusion.map_size:
+                        raise InputError(
+                            f"material {material.name!r}: extrusion map is {pixels.shape[1]}x{pixels.shape[0]}, "
+                            f"extras say {extrusion.map_size[0]}x{extrusion.map_size[1]}",
+                            p,
+                        )
+                materials[index] = (color, extrusion, pixels, bool(material.doubleSided))
+        return materials[index]
+
+    def visit(node_index: int, parent: np.ndarray, depth: int) -> None:
+        if depth > 64:
+            raise InputError("node hierarchy is deeper than 64 levels (or has a cycle)", p)
+        node = reader.item(gltf.nodes, node_index, "node")
+        matrix = parent @ _node_matrix(node)
+        if node.mesh is not None:
+            mesh = reader.item(gltf.meshes, node.mesh, "mesh")
+            for number, primitive in enumerate(mesh.primitives):
+                if primitive.mode not in (None, 4):
+                    continue  # points and lines have no surface to extrude
+                color, extrusion, pixels, double_sided = resolve_material(primitive.material)
+                built = _primitive_mesh(reader, primitive, extrusion, f"{mesh.name or node.mesh}/{number}")
+                primitives.append(Primitive(built.transformed(matrix), color, extrusion, pixels, double_sided))
+        for child in node.children or []:
+            visit(child, matrix, depth + 1)
+
+    scene_index = gltf.scene if gltf.scene is not None else 0
+    if gltf.scenes:
+        for root in reader.item(gltf.scenes, scene_index, "scene").nodes or []:
+            visit(root, np.eye(4), 0)
+    if not primitives:
+        raise InputError("asset has no triangle meshes to render", p)
+    return Scene(tuple(primitives))
+
+
+def _primitive_mesh(
+    reader: _Reader, primitive: pygltflib.Primitive, extrusion: ExtrusionMaterial | None, name: str
+) -> SurfaceMesh:
+    attributes = primitive.attributes
+    if attributes.POSITION is None:
+        raise reader.fail(f"primitive {name} has no POSITION")
+    positions = reader.accessor(attributes.POSITION, ("VEC3",)).astype(np.float32)
+    count = len(positions)
+    if primitive.indices is not None:
+        indices = reader.accessor(primitive.indices, ("SCALAR",)).reshape(-1).astype(np.int64)
+    else:
+        indices = np.arange(count, dtype=np.int64)
+    if len(indices) % 3 or (len(indices) and (indices.min() < 0 or indices.max() >= count)):
+        raise reader.fail(f"primitive {name} has indices outside its {count} vertices")
+    if not np.isfinite(positions).all():
+        raise reader.fail(f"primitive {name} has NaN or infinite positions")
+    tex_coord = extrusion.tex_coord if extrusion else 0
+    uv_accessor = getattr(attributes, f"TEXCOORD_{tex_coord}", None)
+    if uv_accessor is not None:
+        uvs = reader.accessor(uv_accessor, ("VEC2",)).astype(np.float32)
+    elif extrusion is not None:
+        raise reader.fail(f"primitive {name} has no TEXCOORD_{tex_coord} for its extrusion material")
+    else:
+        uvs = np.zeros((count, 2), np.float32)
+    normals = reader.accessor(attributes.NORMAL, ("VEC3",)) if attributes.NORMAL is not None else None
+    if len(uvs) != count or (normals is not None and len(normals) != count):
+        raise reader.fail(f"primitive {name} has attributes of different lengths")
+    return surface_mesh(positions, indices.reshape(-1, 3), uvs, normals, name)

@@ -1,0 +1,120 @@
+"""Image files in and out, through OpenImageIO.
+
+Extrusion maps are data, not pictures: alpha is the shape, never a coverage to premultiply by,
+and no colour transform may touch any channel. OpenImageIO associates alpha by default, which
+would destroy R, G and B wherever A is 0, so every read and write here says otherwise.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import OpenImageIO as oiio
+
+from .errors import InputError
+from .fileio import atomic_output, readable_file
+
+#: Largest image accepted for reading, in pixels (width x height); a guard against files whose
+#: header declares a size that would exhaust memory when decoded.
+MAX_IMAGE_PIXELS = 16384 * 16384
+
+
+@dataclass(frozen=True)
+class Image:
+    """Decoded pixels (H x W x C, float32; [0, 1] for integer formats) and string metadata."""
+
+    pixels: np.ndarray
+    metadata: dict[str, str] = field(default_factory=dict)
+    bits: int = 8
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.pixels.shape[1], self.pixels.shape[0]
+
+
+def _data_spec_config() -> oiio.ImageSpec:
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    return config
+
+
+def read_image(path: str | os.PathLike[str]) -> Image:
+    """Read any image OpenImageIO knows (PNG, JPEG, TIFF, EXR, ...), 1 to 4 channels."""
+    p = readable_file(path)
+    image_input = oiio.ImageInput.open(str(p), _data_spec_config())
+    if image_input is None:
+        detail = oiio.geterror().strip().splitlines()
+        reason = detail[0] if detail else "unknown format"
+        raise InputError(f"not a readable image ({reason})", p)
+    try:
+        spec = image_input.spec()
+        if spec.width <= 0 or spec.height <= 0:
+            raise InputError(f"image has no pixels ({spec.width}x{spec.height})", p)
+        if spec.width * spec.height > MAX_IMAGE_PIXELS:
+            raise InputError(
+                f"image is {spec.width}x{spec.height}, larger than the limit of {MAX_IMAGE_PIXELS} pixels", p
+            )
+        if spec.nchannels < 1:
+            raise InputError("image has no channels", p)
+        pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
+        if pixels is None:
+            raise InputError(f"image data is corrupt ({oiio.geterror().strip() or 'read failed'})", p)
+        metadata = {attr.name: str(attr.value) for attr in spec.extra_attribs}
+        bits = int(spec.get_int_attribute("oiio:BitsPerSample", 0)) or spec.format.size() * 8
+    finally:
+        image_input.close()
+    pixels = np.asarray(pixels, dtype=np.float32).reshape(spec.height, spec.width, spec.nchannels)
+    return Image(pixels=pixels, metadata=metadata, bits=bits)
+
+
+_FORMATS = {np.dtype(np.uint8): oiio.UINT8, np.dtype(np.uint16): oiio.UINT16, np.dtype(np.float32): oiio.FLOAT}
+
+
+def encode_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dict[str, str] | None = None) -> None:
+    """Write ``pixels`` (H x W x C, uint8, uint16 or float32) to ``path`` as-is (not atomic)."""
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    height, width, channels = pixels.shape
+    fmt = _FORMATS.get(pixels.dtype)
+    if fmt is None:
+        raise TypeError(f"unsupported pixel type {pixels.dtype}")
+    spec = oiio.ImageSpec(width, height, channels, fmt)
+    spec.attribute("oiio:UnassociatedAlpha", 1)
+    # "Raw" keeps OpenImageIO from tagging the file sRGB (sRGB/gAMA/cHRM chunks): it is data.
+    spec.attribute("oiio:ColorSpace", "Raw")
+    for key, value in (metadata or {}).items():
+        spec.attribute(key, str(value))
+    image_output = oiio.ImageOutput.create(str(path))
+    if image_output is None:
+        raise OSError(f"{path}: no image writer for this file type ({oiio.geterror().strip()})")
+    try:
+        if not image_output.open(str(path), spec):
+            raise OSError(f"{path}: {image_output.geterror() or oiio.geterror()}")
+        if not image_output.write_image(np.ascontiguousarray(pixels)):
+            raise OSError(f"{path}: {image_output.geterror() or oiio.geterror()}")
+    finally:
+        image_output.close()
+
+
+def write_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dict[str, str] | None = None) -> Path:
+    """Write ``pixels`` to ``path`` atomically (temporary file, then rename)."""
+    with atomic_output(path) as tmp:
+        encode_image(pixels, tmp, metadata)
+    return Path(path)
+
+
+def decode_image_bytes(data: bytes, suffix: str, origin: str | os.PathLike[str]) -> Image:
+    """Decode an image held in memory (a glTF buffer view); ``origin`` names it in errors."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+        tmp = Path(folder) / f"embedded{suffix}"
+        tmp.write_bytes(data)
+        try:
+            return read_image(tmp)
+        except InputError as error:
+            raise InputError(f"embedded image: {error.message}", origin) from None

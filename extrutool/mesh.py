@@ -1,0 +1,133 @@
+"""Surface meshes: triangles with normals and glTF-convention UVs, flattened to world space.
+
+``load_mesh`` reads .glb, .gltf and .obj through trimesh and applies node transforms, so each
+:class:`SurfaceMesh` is ready to write as one glTF primitive. UVs follow glTF (origin at the
+top-left of the image, v down); trimesh keeps OBJ's bottom-left origin, hence the flip.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError, UsageError
+from .fileio import readable_file
+
+MESH_SUFFIXES = (".glb", ".gltf", ".obj")
+
+
+@dataclass(frozen=True)
+class SurfaceMesh:
+    """A triangle mesh in world space: float32 positions, unit normals, UVs; uint32 indices."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    indices: np.ndarray
+    name: str = "mesh"
+
+    def __post_init__(self) -> None:
+        count = len(self.positions)
+        if self.positions.shape != (count, 3) or self.normals.shape != (count, 3) or self.uvs.shape != (count, 2):
+            raise ValueError("positions, normals and uvs must be (N,3), (N,3) and (N,2)")
+        if self.indices.ndim != 2 or self.indices.shape[1] != 3:
+            raise ValueError("indices must be (M, 3)")
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """2 x 3 array: minimum and maximum corner."""
+        return np.stack([self.positions.min(axis=0), self.positions.max(axis=0)])
+
+    def transformed(self, matrix: np.ndarray) -> SurfaceMesh:
+        """A copy moved by a 4x4 affine ``matrix`` (normals by its inverse transpose)."""
+        linear = matrix[:3, :3].astype(np.float64)
+        positions = self.positions @ linear.T + matrix[:3, 3]
+        normals = self.normals @ np.linalg.inv(linear)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        indices = self.indices if np.linalg.det(linear) > 0 else self.indices[:, ::-1]
+        return SurfaceMesh(
+            positions.astype(np.float32), normals.astype(np.float32), self.uvs, np.ascontiguousarray(indices), self.name
+        )
+
+
+def vertex_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals; a vertex touching only degenerate faces gets +Z."""
+    corners = positions[indices].astype(np.float64)
+    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = np.zeros((len(positions), 3))
+    for k in range(3):
+        np.add.at(normals, indices[:, k], face_normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 1e-20, normals / np.maximum(length, 1e-30), [0.0, 0.0, 1.0])
+    return normals.astype(np.float32)
+
+
+def surface_mesh(
+    positions: np.ndarray, indices: np.ndarray, uvs: np.ndarray, normals: np.ndarray | None = None, name: str = "mesh"
+) -> SurfaceMesh:
+    """Build a checked :class:`SurfaceMesh` from arrays (UVs in glTF convention)."""
+    positions = np.ascontiguousarray(positions, np.float32)
+    indices = np.ascontiguousarray(indices, np.uint32).reshape(-1, 3)
+    uvs = np.ascontiguousarray(uvs, np.float32)
+    if normals is None:
+        normals = vertex_normals(positions, indices)
+    else:
+        normals = np.asarray(normals, np.float64)
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-30), 0.0)
+        bad = length[:, 0] <= 1e-12
+        if bad.any():
+            normals[bad] = vertex_normals(positions, indices)[bad]
+        normals = normals.astype(np.float32)
+    return SurfaceMesh(positions, normals, uvs, indices, name)
+
+
+def load_mesh(path: str | os.PathLike[str]) -> list[SurfaceMesh]:
+    """Read a .glb, .gltf or .obj file with TEXCOORD_0 into world-space meshes (one per node)."""
+    import trimesh
+
+    p = readable_file(path)
+    suffix = p.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(MESH_SUFFIXES)}", p)
+    try:
+        scene = trimesh.load(str(p), force="scene", process=False)
+    except Exception as error:  # trimesh raises many types for malformed files
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise InputError(f"not a readable {suffix[1:]} mesh ({reason[:200]})", p) from None
+
+    meshes: list[SurfaceMesh] = []
+    for node in scene.graph.nodes_geometry:
+        matrix, geometry_name = scene.graph[node]
+        geometry = scene.geometry[geometry_name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue
+        meshes.append(_from_trimesh(geometry, np.asarray(matrix, np.float64), str(node), p))
+    if not meshes:
+        raise InputError("mesh has no triangles", p)
+    return meshes
+
+
+def _from_trimesh(geometry: object, matrix: np.ndarray, name: str, origin: Path) -> SurfaceMesh:
+    vertices = np.asarray(geometry.vertices, np.float64)
+    faces = np.asarray(geometry.faces, np.int64)
+    if not np.isfinite(vertices).all():
+        raise InputError(f"mesh {name!r} has NaN or infinite vertex positions", origin)
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise InputError(f"mesh {name!r} has face indices outside its {len(vertices)} vertices", origin)
+    uv = getattr(geometry.visual, "uv", None)
+    if uv is None or len(uv) != len(vertices):
+        raise InputError(f"mesh {name!r} has no texture coordinates (TEXCOORD_0); unwrap it first", origin)
+    uv = np.asarray(uv, np.float64)
+    if not np.isfinite(uv).all():
+        raise InputError(f"mesh {name!r} has NaN or infinite texture coordinates", origin)
+    # trimesh stores UVs with OBJ's bottom-left origin for every format; glTF's is top-left.
+    uv_gltf = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+    normals = None
+    if "vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False):
+        normals = np.asarray(geometry.vertex_normals, np.float64)
+    mesh = surface_mesh(vertices, faces, uv_gltf, normals, name)
+    return mesh.transformed(matrix) if not np.allclose(matrix, np.eye(4)) else mesh

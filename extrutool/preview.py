@@ -1,0 +1,83 @@
+"""Preview: render a glTF asset headless and get its RGBA image back.
+
+The renderer always reads glTF, so what it shows is what was shipped: an in-memory
+:class:`~extrutool.gltf_io.ExtrudedAsset` is serialised and parsed back first.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from .camera import DEFAULT_FOV_DEG, Camera, frame_bounds
+from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene
+
+DEFAULT_SIZE = (512, 512)
+
+Vector = tuple[float, float, float]
+
+
+def default_light(camera: Camera) -> Vector:
+    """A light over the viewer's left shoulder: walls facing up-left catch it, others fall in shade."""
+    view = camera.view_matrix()
+    right, up, backward = view[0, :3], view[1, :3], view[2, :3]
+    light = backward + 0.8 * up - 0.6 * right
+    return tuple(map(float, light / np.linalg.norm(light)))
+
+
+def as_scene(asset: Scene | ExtrudedAsset | str | os.PathLike[str]) -> Scene:
+    """Load or round-trip ``asset`` into a renderable scene."""
+    if isinstance(asset, Scene):
+        return asset
+    if isinstance(asset, ExtrudedAsset):
+        with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+            path = Path(folder) / "asset.glb"
+            path.write_bytes(asset_to_glb(asset))
+            return load_scene(path)
+    return load_scene(asset)
+
+
+def resolve_camera(
+    scene: Scene,
+    size: tuple[int, int],
+    *,
+    camera: Camera | None = None,
+    eye: Vector | None = None,
+    target: Vector | None = None,
+    up: Vector = (0.0, 1.0, 0.0),
+    fov_deg: float = DEFAULT_FOV_DEG,
+) -> Camera:
+    """The camera a preview uses: ``camera`` as given, or one framing the scene around the values given."""
+    if camera is not None:
+        return camera
+    return frame_bounds(scene.bounds, size[0] / size[1], eye=eye, target=target, up=up, fov_deg=fov_deg)
+
+
+def preview(
+    asset: Scene | ExtrudedAsset | str | os.PathLike[str],
+    *,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    camera: Camera | None = None,
+    eye: Vector | None = None,
+    target: Vector | None = None,
+    up: Vector = (0.0, 1.0, 0.0),
+    fov_deg: float = DEFAULT_FOV_DEG,
+    light: Vector | None = None,
+) -> np.ndarray:
+    """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
+
+    Returns an H x W x 4 uint8 array, row 0 at the top, alpha 0 wherever nothing was hit.
+    Without a camera the asset frames itself; ``light`` points towards the light (world).
+    """
+    from .render.preview import RenderSettings, render  # GL only when rendering
+
+    width, height = int(size[0]), int(size[1])
+    if not (1 <= width <= 16384 and 1 <= height <= 16384):
+        raise ValueError(f"image size must be between 1x1 and 16384x16384, got {width}x{height}")
+    scene = as_scene(asset)
+    chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
+    settings = RenderSettings((width, height), chosen, light if light is not None else default_light(chosen))
+    return render(scene, settings)

@@ -1,0 +1,134 @@
+"""Headless preview: a :class:`~extrutool.gltf_io.Scene` and a camera in, RGBA pixels out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from ..camera import Camera
+from ..frames import uv_derivatives
+from ..gltf_io import Primitive, Scene
+from .context import get_context, park_framebuffer
+from .programs import ProgramCache, RenderFeatures
+
+_VERTEX_FORMAT = ("3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv")
+_caches: dict[int, ProgramCache] = {}
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    """Per-frame settings: image size, camera and light."""
+
+    size: tuple[int, int]
+    camera: Camera
+    light_direction: tuple[float, float, float]
+
+
+def features_for(primitive: Primitive) -> RenderFeatures:
+    """The feature key a primitive's material calls for."""
+    material = primitive.extrusion
+    if material is None:
+        return RenderFeatures()
+    tiled = tuple(material.tiles) != (1.0, 1.0) and not material.tileable
+    return RenderFeatures(extrusion=True, tiled=tiled).canonical()
+
+
+def program_cache(ctx: moderngl.Context) -> ProgramCache:
+    key = id(ctx)
+    if key not in _caches:
+        _caches[key] = ProgramCache(ctx)
+    return _caches[key]
+
+
+def _vertex_data(primitive: Primitive) -> bytes:
+    mesh = primitive.mesh
+    dpdu, dpdv = uv_derivatives(mesh.positions, mesh.uvs, mesh.indices)
+    return np.hstack([mesh.positions, mesh.normals, mesh.uvs, dpdu, dpdv]).astype(np.float32).tobytes()
+
+
+def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
+    height, width = pixels.shape[:2]
+    if pixels.dtype == np.uint8:
+        return ctx.texture((width, height), 4, np.ascontiguousarray(pixels).tobytes(), dtype="f1")
+    return ctx.texture((width, height), 4, np.ascontiguousarray(pixels, np.float32).tobytes(), dtype="f4")
+
+
+def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
+    """Render ``scene``; returns H x W x 4 uint8, row 0 at the top, alpha 0 where nothing was hit."""
+    ctx = get_context()
+    width, height = settings.size
+    camera = settings.camera.with_clip_planes(scene.bounds)
+    view_projection = camera.view_projection(width / height).astype(np.float32)
+    light = np.asarray(settings.light_direction, np.float64)
+    light = (light / np.linalg.norm(light)).astype(np.float32)
+
+    resources: list = []  # everything created here is released before returning
+    try:
+        color = ctx.renderbuffer((width, height), 4)
+        depth = ctx.depth_renderbuffer((width, height))
+        framebuffer = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+        resources += [color, depth, framebuffer]
+        framebuffer.use()
+        ctx.viewport = (0, 0, width, height)
+        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        for primitive in scene.primitives:
+            resources += _draw(ctx, primitive, view_projection, camera, light)
+        pixels = framebuffer.read(components=4, dtype="f1")
+        error = ctx.error
+        if error != "GL_NO_ERROR":
+            raise RuntimeError(f"OpenGL error during preview: {error}")
+    finally:
+        park_framebuffer()
+        for resource in reversed(resources):
+            resource.release()
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+    image = np.frombuffer(pixels, np.uint8).reshape(height, width, 4)
+    return np.ascontiguousarray(image[::-1])  # GL's row 0 is the bottom
+
+
+def _draw(
+    ctx: moderngl.Context, primitive: Primitive, view_projection: np.ndarray, camera: Camera, light: np.ndarray
+) -> list:
+    features = features_for(primitive)
+    program = program_cache(ctx).get(features)
+    vbo = ctx.buffer(_vertex_data(primitive))
+    ibo = ctx.buffer(np.ascontiguousarray(primitive.mesh.indices, np.uint32).tobytes())
+    vao = ctx.vertex_array(program, [(vbo, *_VERTEX_FORMAT)], index_buffer=ibo, index_element_size=4, skip_errors=True)
+    created: list = [vao, vbo, ibo]
+
+    program["u_view_projection"].write(view_projection.T.tobytes())
+    _set(program, "u_eye", tuple(map(float, camera.eye)))
+    _set(program, "u_light_direction", tuple(map(float, light)))
+    _set(program, "u_base_color", tuple(map(float, primitive.base_color)))
+    if features.extrusion:
+        material = primitive.extrusion
+        texture = _map_texture(ctx, primitive.map_pixels)
+        nearest = ctx.sampler(
+            texture=texture, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=True, repeat_y=True
+        )
+        linear = ctx.sampler(texture=texture, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=True, repeat_y=True)
+        created += [nearest, linear, texture]
+        nearest.use(location=0)
+        linear.use(location=1)
+        _set(program, "u_map_nearest", 0)
+        _set(program, "u_map_linear", 1)
+        _set(program, "u_map_size", (float(texture.width), float(texture.height)))
+        _set(program, "u_max_distance", float(material.max_distance))
+        _set(program, "u_depth", float(material.depth))
+        _set(program, "u_max_steps", int(material.max_steps))
+        _set(program, "u_tiles", tuple(map(float, material.tiles)))
+    if primitive.double_sided:
+        ctx.disable(moderngl.CULL_FACE)
+    else:
+        ctx.enable(moderngl.CULL_FACE)
+    vao.render(moderngl.TRIANGLES)
+    return created
+
+
+def _set(program: moderngl.Program, name: str, value: object) -> None:
+    # Uniforms a variant does not use are compiled away; setting them is then a no-op.
+    if name in program:
+        program[name].value = value

@@ -1,0 +1,86 @@
+"""Shader programs composed from feature flags and cached by their canonical key.
+
+Only structural choices become ``#define``s; numbers stay uniforms, so the number of programs
+stays small and a parameter change never recompiles. Shader sources are the ``.glsl`` files
+shipped in the package (``extrutool/shaders``, from the repository's ``shaders/``).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, replace
+from functools import cache
+from importlib import resources
+
+import moderngl
+
+from ..material import MAX_STEPS_LIMIT
+
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
+_MAX_INCLUDE_DEPTH = 8
+
+
+@dataclass(frozen=True)
+class RenderFeatures:
+    """What a primitive's material needs compiled in. Use :meth:`canonical` before lookup."""
+
+    extrusion: bool = False
+    tiled: bool = False  # map repeats over the face and is not periodic: steps stop at copy edges
+
+    def canonical(self) -> RenderFeatures:
+        """Drop flags that cannot matter, so equivalent requests share one program."""
+        return self if self.extrusion else replace(self, tiled=False)
+
+    def defines(self) -> dict[str, str]:
+        """The ``#define`` lines this key compiles with (besides the shared constants)."""
+        key = self.canonical()
+        flags = {"FEATURE_EXTRUSION": key.extrusion, "FEATURE_TILED": key.tiled}
+        return {name: "1" for name, on in flags.items() if on}
+
+
+@cache
+def shader_source(name: str) -> str:
+    """The text of a shader file shipped with the package."""
+    return resources.files("extrutool.shaders").joinpath(name).read_text(encoding="utf-8")
+
+
+def _expand_includes(source: str, seen: frozenset[str], depth: int) -> str:
+    if depth > _MAX_INCLUDE_DEPTH:
+        raise ValueError("shader includes nest too deeply (a cycle?)")
+
+    def replace_include(match: re.Match[str]) -> str:
+        name = match.group(1)
+        if name in seen:
+            return f"// {name} already included"
+        return (
+            f"// --- begin {name}\n{_expand_includes(shader_source(name), seen | {name}, depth + 1)}\n// --- end {name}"
+        )
+
+    return _INCLUDE.sub(replace_include, source)
+
+
+def compose(name: str, features: RenderFeatures) -> str:
+    """Shader ``name`` with includes expanded and feature defines inserted after ``#version``."""
+    source = _expand_includes(shader_source(name), frozenset({name}), 0)
+    version, newline, body = source.partition("\n")
+    if not version.startswith("#version"):
+        raise ValueError(f"shader {name} must start with #version")
+    defines = {"MAX_STEPS_LIMIT": str(MAX_STEPS_LIMIT), **features.defines()}
+    lines = "".join(f"#define {key} {value}\n" for key, value in defines.items())
+    return f"{version}{newline}{lines}{body}"
+
+
+class ProgramCache:
+    """Compiled programs of one context, keyed by canonical features."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        self.ctx = ctx
+        self._programs: dict[RenderFeatures, moderngl.Program] = {}
+
+    def get(self, features: RenderFeatures) -> moderngl.Program:
+        key = features.canonical()
+        if key not in self._programs:
+            self._programs[key] = self.ctx.program(
+                vertex_shader=compose("surface.vert", key), fragment_shader=compose("surface.frag", key)
+            )
+        return self._programs[key]

@@ -1,0 +1,114 @@
+// Per-pixel extrusion march (Halli et al., section 4.1), in map space:
+//   x, y in map repetitions (one unit = one copy of the map), z in [0, 1] from the polygon
+//   (z = 0) down to the extrusion depth (z = 1). The shape is a solid prism over that range.
+//
+// What the paper leaves out, done here (see research notes, "render techniques"):
+// - Step size in texels: a step of d texels along a ray whose xy moves |(W*ray.x, H*ray.y)|
+//   texels per unit of s. This is the paper's elliptical rectification for non-square maps in
+//   its general form, and it never divides by |V_xy| unguarded.
+// - Exits computed up front (floor z = 1 and the domain box); a ray that cannot reach a wall
+//   before the exit stops at once, which also settles vertical rays (|V_xy| = 0).
+// - Conservative steps: B holds the distance between texel *centres*; a point anywhere in the
+//   texel can be up to sqrt(2) texels closer to the union of shape texels, so that much is
+//   subtracted. A minimum step keeps the march from stalling; what it may cross into a wall is
+//   found again by the bisection that refines every hit on the nearest-sampled shape channel.
+// - A ray that runs out of steps is a hit only within ACCEPT_TEXELS of the shape.
+// Every loop has a compile-time bound; samples use explicit LOD (no derivatives in loops).
+
+uniform sampler2D u_map_nearest;  // the extrusion map, nearest filtering: shape and distance
+uniform vec2 u_map_size;          // W, H in texels
+uniform float u_max_distance;     // texels that B = 1 stands for
+uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
+
+const float SQRT2 = 1.41421356;
+const float MIN_STEP_TEXELS = 0.5;
+const float ACCEPT_TEXELS = 2.0;
+const int REFINE_STEPS = 10;
+const float HUGE = 1e30;
+
+struct MarchHit {
+    bool found;
+    bool top;     // hit the top face at the entry point: shade with the polygon normal
+    vec3 p;       // hit point in map space
+    int steps;
+};
+
+bool inside_shape(vec2 p) {
+    return textureLod(u_map_nearest, p, 0.0).a >= 0.5;
+}
+
+// Ray parameter at which a point moving from p along dir leaves the box [lo, hi].
+float box_exit(vec2 p, vec2 dir, vec2 lo, vec2 hi) {
+    vec2 edge = mix(lo, hi, step(0.0, dir));
+    vec2 t = vec2(dir.x != 0.0 ? (edge.x - p.x) / dir.x : HUGE,
+                  dir.y != 0.0 ? (edge.y - p.y) / dir.y : HUGE);
+    return max(min(t.x, t.y), 0.0);
+}
+
+MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
+    MarchHit hit = MarchHit(false, false, vec3(start, 0.0), 0);
+    if (ray.z <= 0.0) {
+        return hit;  // the ray leaves the surface: nothing below it can be seen
+    }
+    vec3 origin = vec3(start, 0.0);
+    float speed = max(length(ray.xy * u_map_size), 1e-20);
+    float s_end = min(1.0 / ray.z, box_exit(start, ray.xy, domain_lo, domain_hi));
+
+    float s = 0.0;
+    float s_outside = 0.0;  // last parameter known to be outside the shape
+    float d = HUGE;
+    bool exhausted = true;
+    for (int i = 0; i < MAX_STEPS_LIMIT; ++i) {
+        if (i >= u_max_steps) {
+            break;
+        }
+        hit.steps = i + 1;
+        vec3 p = origin + s * ray;
+        vec4 texel = textureLod(u_map_nearest, p.xy, 0.0);
+        if (texel.a >= 0.5) {
+            hit.found = true;
+            hit.top = (i == 0);
+            exhausted = false;
+            break;
+        }
+        s_outside = s;
+        d = texel.b * u_max_distance;
+        float safe = d - SQRT2;
+        if (s >= s_end || safe >= speed * (s_end - s)) {
+            exhausted = false;  // left the volume, or no wall is reachable before leaving it
+            break;
+        }
+        float advance = max(safe, MIN_STEP_TEXELS) / speed;
+#ifdef FEATURE_TILED
+        // A map that is not periodic knows nothing of its neighbouring copies: never step
+        // across a copy's edge on its word.
+        vec2 cell = floor(p.xy);
+        advance = min(advance, box_exit(p.xy, ray.xy, cell, cell + 1.0) + 0.01 / speed);
+#endif
+        s = min(s + advance, s_end);
+    }
+
+    if (!hit.found) {
+        if (exhausted && d < ACCEPT_TEXELS) {
+            hit.found = true;  // out of budget right next to a wall: call it the wall
+            hit.p = origin + s * ray;
+        }
+        return hit;
+    }
+    if (hit.top) {
+        hit.p = origin;
+        return hit;
+    }
+    // Bisection between the last outside sample and the first inside one.
+    float s_inside = s;
+    for (int k = 0; k < REFINE_STEPS; ++k) {
+        float mid = 0.5 * (s_outside + s_inside);
+        if (inside_shape((origin + mid * ray).xy)) {
+            s_inside = mid;
+        } else {
+            s_outside = mid;
+        }
+    }
+    hit.p = origin + s_inside * ray;
+    return hit;
+}

@@ -1,0 +1,104 @@
+"""The preview against real extruded geometry rasterised with the same camera.
+
+A 2 m x 1 m quad, tilted and turned in the world, carries the shape sheet (a ring with a hole,
+the letter A, bars down to 2 texels wide) with a 0.1 m depth. Coverage (alpha) inside the quad's
+footprint must match the real extrusion's with intersection-over-union >= 0.98 from 0 to 70
+degrees off the normal. Non-square world texels (2 m over 512 texels one way, 1 m the other)
+make the test fail if the march ignores the face's world-per-UV scale.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import extrutool
+from extrutool import builtin
+from extrutool.camera import Camera
+from extrutool.frames import uv_derivatives
+
+from .groundtruth import coverage, extruded_solid, iou, mesh_triangles
+
+QUAD_WIDTH, QUAD_HEIGHT, DEPTH = 2.0, 1.0, 0.1
+MAP_SIZE = 512
+IMAGE_SIZE = (400, 400)
+IOU_TARGET = 0.98
+VIEWS = [(0.0, 0.0), (20.0, 30.0), (45.0, 120.0), (45.0, 300.0), (70.0, 210.0), (70.0, 20.0)]
+
+
+def _rotation(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    cy, sy, cp, sp, cr, sr = (f(math.radians(a)) for a in (yaw, pitch, roll) for f in (math.cos, math.sin))
+    yaw_m = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    pitch_m = np.array([[1, 0, 0], [0, cp, -sp], [0, sp, cp]])
+    roll_m = np.array([[cr, -sr, 0], [sr, cr, 0], [0, 0, 1]])
+    return yaw_m @ pitch_m @ roll_m
+
+
+ROTATION = _rotation(35.0, -50.0, 20.0)
+TRANSLATION = np.array([0.3, -0.2, 0.5])
+
+
+@pytest.fixture(scope="module")
+def scene_setup(tmp_path_factory):
+    polygons = builtin.shape_sheet()
+    mask = builtin.rasterize(polygons, MAP_SIZE, MAP_SIZE)
+    place = np.eye(4)
+    place[:3, :3], place[:3, 3] = ROTATION, TRANSLATION
+    quad = builtin.quad(QUAD_WIDTH, QUAD_HEIGHT).transformed(place)
+    asset_path = tmp_path_factory.mktemp("gt") / "quad.glb"
+    extrutool.save_asset(extrutool.apply(quad, extrutool.bake(mask), depth=DEPTH), asset_path)
+
+    # The frame of the real geometry comes from the quad's corners, not from the code under test.
+    top_left, top_right, bottom_left = quad.positions[0], quad.positions[1], quad.positions[3]
+    normal = ROTATION @ np.array([0.0, 0.0, 1.0])
+    frame = np.eye(4)
+    frame[:3, 0] = top_right - top_left
+    frame[:3, 1] = bottom_left - top_left
+    frame[:3, 2] = -normal * DEPTH
+    frame[:3, 3] = top_left
+    solid = mesh_triangles(extruded_solid(polygons, frame))
+    footprint = quad.positions[quad.indices].reshape(-1, 3)
+    return asset_path, solid, footprint, normal
+
+
+def _camera(theta: float, phi: float, normal: np.ndarray) -> Camera:
+    t, p = math.radians(theta), math.radians(phi)
+    local = np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)])
+    centre = TRANSLATION
+    eye = centre + ROTATION @ local * 3.2
+    up = ROTATION @ np.array([0.0, 1.0, 0.0])
+    return Camera(tuple(eye), tuple(centre), tuple(up), fov_deg=40.0, near=0.5, far=10.0)
+
+
+def _coverage_iou(scene_setup, theta: float, phi: float) -> tuple[float, int]:
+    asset_path, solid, footprint, normal = scene_setup
+    camera = _camera(theta, phi, normal)
+    rendered = extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera)
+    assert np.isfinite(rendered).all()
+    inside_quad = coverage(footprint, camera, IMAGE_SIZE)
+    truth = coverage(solid, camera, IMAGE_SIZE) & inside_quad
+    hit = rendered[..., 3] > 0
+    assert not (hit & ~inside_quad).any(), "the preview drew outside the quad's footprint"
+    return iou(hit, truth), int(np.count_nonzero(truth))
+
+
+@pytest.mark.parametrize(("theta", "phi"), VIEWS, ids=[f"{t:g}deg-az{p:g}" for t, p in VIEWS])
+def test_coverage_matches_real_extrusion(gl, scene_setup, theta, phi):
+    score, truth_pixels = _coverage_iou(scene_setup, theta, phi)
+    assert truth_pixels > 2000, "the view must actually show the shapes"
+    assert score >= IOU_TARGET, f"coverage IoU {score:.4f} at {theta} degrees off the normal"
+
+
+def test_ignoring_the_world_per_uv_scale_fails_the_check(gl, scene_setup, monkeypatch):
+    """The check has teeth: unit tangents (the classic bug) must push the IoU below the target."""
+
+    def unit_tangents(positions, uvs, indices):
+        dpdu, dpdv = uv_derivatives(positions, uvs, indices)
+        unit = lambda v: v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)  # noqa: E731
+        return unit(dpdu), unit(dpdv)
+
+    monkeypatch.setattr("extrutool.render.preview.uv_derivatives", unit_tangents)
+    scores = [_coverage_iou(scene_setup, theta, phi)[0] for theta, phi in VIEWS if theta >= 45.0]
+    assert min(scores) < IOU_TARGET, f"broken tangents still scored {scores}"
