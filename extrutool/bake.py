@@ -70,6 +70,13 @@ def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return vectors / np.maximum(length, 1e-12)[..., None], length
 
 
+def _derivative(field: np.ndarray, axis: int) -> np.ndarray:
+    """Central differences (one-sided at the borders); zero along an axis one texel long."""
+    if field.shape[axis] < 2:
+        return np.zeros_like(field)
+    return np.gradient(field, axis=axis)
+
+
 def signed_gradient(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Outside distance (texels, 0 inside) and the unit gradient of the signed distance field.
 
@@ -88,7 +95,7 @@ def signed_gradient(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inside, nearest_background = ndimage.distance_transform_edt(mask, return_indices=True)
     signed = np.where(mask, 0.5 - inside, outside - 0.5)
     smooth = ndimage.gaussian_filter(signed, GRADIENT_SIGMA, mode="nearest")
-    d_rows, d_cols = np.gradient(smooth)
+    d_rows, d_cols = _derivative(smooth, 0), _derivative(smooth, 1)
     gradient, length = _unit(np.stack([d_cols, d_rows], axis=-1))
 
     weak = length < 1e-3

@@ -16,9 +16,10 @@ from .errors import InputError, UsageError
 
 EXTRAS_KEY = "extrutool"
 SCHEMA_VERSION = 1
-#: The march's step budget when a material does not say (the paper uses 30; the space-leaping
-#: march converges in far fewer on typical views, and the budget only matters at grazing ones).
-DEFAULT_MAX_STEPS = 48
+#: The march's step budget when a material does not say. The paper uses 30; most rays stop in
+#: far fewer, but rays that skim a wall crawl at the minimum step, and on the 4:1 non-square
+#: hard case 48 steps left 21 false-positive pixels where 64 left none (tests/test_render.py).
+DEFAULT_MAX_STEPS = 64
 #: Compile-time bound of the march loop in the shader: no budget can exceed it.
 MAX_STEPS_LIMIT = 256
 

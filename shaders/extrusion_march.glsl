@@ -8,10 +8,11 @@
 //   its general form, and it never divides by |V_xy| unguarded.
 // - Exits computed up front (floor z = 1 and the domain box); a ray that cannot reach a wall
 //   before the exit stops at once, which also settles vertical rays (|V_xy| = 0).
-// - Conservative steps: B holds the distance between texel *centres*; a point anywhere in the
-//   texel can be up to sqrt(2) texels closer to the union of shape texels, so that much is
-//   subtracted. A minimum step keeps the march from stalling; what it may cross into a wall is
-//   found again by the bisection that refines every hit on the nearest-sampled shape channel.
+// - Conservative steps: B holds the distance d_c between texel *centres*. A point x in a texel
+//   with centre c is at least d_c - |x - c| - sqrt(2)/2 from every shape texel's square (the
+//   shape as the nearest-sampled A channel draws it), so that is the step. A minimum step keeps
+//   the march from stalling; what it may cross into a wall is found again by the bisection
+//   that refines every hit on the shape channel.
 // - A ray that runs out of steps is a hit only within ACCEPT_TEXELS of the shape.
 // Every loop has a compile-time bound; samples use explicit LOD (no derivatives in loops).
 
@@ -20,8 +21,8 @@ uniform vec2 u_map_size;          // W, H in texels
 uniform float u_max_distance;     // texels that B = 1 stands for
 uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
 
-const float SQRT2 = 1.41421356;
-const float MIN_STEP_TEXELS = 0.5;
+const float HALF_DIAGONAL = 0.70710678;
+const float MIN_STEP_TEXELS = 0.75;
 const float ACCEPT_TEXELS = 2.0;
 const int REFINE_STEPS = 10;
 const float HUGE = 1e30;
@@ -73,7 +74,9 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         }
         s_outside = s;
         d = texel.b * u_max_distance;
-        float safe = d - SQRT2;
+        vec2 texel_position = p.xy * u_map_size;
+        float off_centre = length(texel_position - (floor(texel_position) + 0.5));
+        float safe = d - off_centre - HALF_DIAGONAL;
         if (s >= s_end || safe >= speed * (s_end - s)) {
             exhausted = false;  // left the volume, or no wall is reachable before leaving it
             break;

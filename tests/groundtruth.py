@@ -76,3 +76,52 @@ def mesh_triangles(mesh: trimesh.Trimesh) -> np.ndarray:
 def iou(a: np.ndarray, b: np.ndarray) -> float:
     union = np.count_nonzero(a | b)
     return 1.0 if union == 0 else np.count_nonzero(a & b) / union
+
+
+def uv_frame(positions: np.ndarray, uvs: np.ndarray, depth: float) -> np.ndarray:
+    """4x4 frame of a planar face from three of its vertices: (u, v, z) -> world.
+
+    Solved directly from the vertices (P = O + u A + v B), independently of the renderer's own
+    frame code; z runs into the surface (against the winding's normal) to ``depth`` at z = 1.
+    """
+    p = np.asarray(positions[:3], np.float64)
+    t = np.asarray(uvs[:3], np.float64)
+    uv_edges = np.array([t[1] - t[0], t[2] - t[0]])  # rows: (du, dv) of each edge
+    world_edges = np.array([p[1] - p[0], p[2] - p[0]])
+    a_b = np.linalg.solve(uv_edges, world_edges)  # rows: A (per unit u), B (per unit v)
+    normal = np.cross(world_edges[0], world_edges[1])
+    normal /= np.linalg.norm(normal)
+    frame = np.eye(4)
+    frame[:3, 0], frame[:3, 1], frame[:3, 2] = a_b[0], a_b[1], -normal * depth
+    frame[:3, 3] = p[0] - t[0, 0] * a_b[0] - t[0, 1] * a_b[1]
+    return frame
+
+
+def tiled(polygons: list[list[np.ndarray]], tiles: tuple[int, int]) -> list[list[np.ndarray]]:
+    """The polygons repeated ``tiles`` times over the unit square (as the map repeats)."""
+    copies = []
+    for i in range(tiles[0]):
+        for j in range(tiles[1]):
+            offset, scale = np.array([i, j], float), np.array(tiles, float)
+            copies += [[(np.asarray(ring) + offset) / scale for ring in polygon] for polygon in polygons]
+    return copies
+
+
+def texel_polygons(mask: np.ndarray) -> list[list[np.ndarray]]:
+    """The shape a binary map holds exactly: the union of its shape texels' squares, in UV.
+
+    Comparing against it isolates the march from the bake's discretisation of a smooth
+    outline (which the polygon ground truth includes).
+    """
+    height, width = mask.shape
+    boxes = []
+    for row in range(height):
+        edges = np.diff(np.concatenate([[0], mask[row].astype(np.int8), [0]]))
+        for start, stop in zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0], strict=True):
+            boxes.append(shapely.box(start / width, row / height, stop / width, (row + 1) / height))
+    union = shapely.union_all(boxes)
+    parts = list(getattr(union, "geoms", [union]))
+    return [
+        [np.asarray(part.exterior.coords)[:-1], *(np.asarray(hole.coords)[:-1] for hole in part.interiors)]
+        for part in parts
+    ]

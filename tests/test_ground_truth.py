@@ -19,7 +19,7 @@ from extrutool import builtin
 from extrutool.camera import Camera
 from extrutool.frames import uv_derivatives
 
-from .groundtruth import coverage, extruded_solid, iou, mesh_triangles
+from .groundtruth import coverage, extruded_solid, iou, mesh_triangles, uv_frame
 
 QUAD_WIDTH, QUAD_HEIGHT, DEPTH = 2.0, 1.0, 0.1
 MAP_SIZE = 512
@@ -50,15 +50,10 @@ def scene_setup(tmp_path_factory):
     asset_path = tmp_path_factory.mktemp("gt") / "quad.glb"
     extrutool.save_asset(extrutool.apply(quad, extrutool.bake(mask), depth=DEPTH), asset_path)
 
-    # The frame of the real geometry comes from the quad's corners, not from the code under test.
-    top_left, top_right, bottom_left = quad.positions[0], quad.positions[1], quad.positions[3]
+    # The frame of the real geometry is solved from the quad's vertices, not by the code under test.
+    face = quad.indices[0]
+    solid = mesh_triangles(extruded_solid(polygons, uv_frame(quad.positions[face], quad.uvs[face], DEPTH)))
     normal = ROTATION @ np.array([0.0, 0.0, 1.0])
-    frame = np.eye(4)
-    frame[:3, 0] = top_right - top_left
-    frame[:3, 1] = bottom_left - top_left
-    frame[:3, 2] = -normal * DEPTH
-    frame[:3, 3] = top_left
-    solid = mesh_triangles(extruded_solid(polygons, frame))
     footprint = quad.positions[quad.indices].reshape(-1, 3)
     return asset_path, solid, footprint, normal
 

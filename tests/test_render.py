@@ -1,0 +1,174 @@
+"""Renderer hard cases, each against real extruded geometry: vertical and grazing views,
+mirrored UVs, a 4:1 non-square map, tiling, degenerate UVs; plus feature keys and determinism.
+
+The geometry here is the shape the map holds exactly (the union of its shape texels), so the
+bound isolates the march: IoU >= 0.995, where the smooth-outline comparison of
+test_ground_truth.py also carries the bake's sub-texel discretisation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import extrutool
+from extrutool import builtin
+from extrutool.camera import Camera
+from extrutool.mesh import SurfaceMesh, surface_mesh
+from extrutool.render.programs import ProgramCache, RenderFeatures, compose
+
+from .groundtruth import coverage, extruded_solid, iou, mesh_triangles, texel_polygons, tiled, uv_frame
+
+DEPTH = 0.08
+SIZE = (320, 320)
+BASE = 0.8  # default base colour; every lit pixel lies between AMBIENT * BASE and BASE
+AMBIENT = 0.25
+
+
+def _quad_with_uvs(uvs: list[tuple[float, float]], width: float = 1.0, height: float = 1.0) -> SurfaceMesh:
+    quad = builtin.quad(width, height)
+    return surface_mesh(quad.positions, quad.indices, np.array(uvs, float), quad.normals, "quad")
+
+
+def _camera(theta_deg: float, phi_deg: float = 30.0, distance: float = 2.4) -> Camera:
+    t, p = math.radians(theta_deg), math.radians(phi_deg)
+    eye = (distance * math.sin(t) * math.cos(p), distance * math.sin(t) * math.sin(p), distance * math.cos(t))
+    return Camera(eye, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), fov_deg=40.0, near=0.1, far=10.0)
+
+
+IOU_TARGET = 0.995
+
+
+def _render_and_truth(tmp_path, mesh, emap, camera, tiles=(1, 1)):
+    polygons = texel_polygons(emap.shape)
+    path = tmp_path / "asset.glb"
+    extrutool.save_asset(extrutool.apply(mesh, emap, depth=DEPTH, tiles=tiles), path)
+    rendered = extrutool.preview(path, size=SIZE, camera=camera)
+    face = mesh.indices[0]
+    frame = uv_frame(mesh.positions[face], mesh.uvs[face], DEPTH)
+    footprint = coverage(mesh.positions[mesh.indices].reshape(-1, 3), camera, SIZE)
+    truth = coverage(mesh_triangles(extruded_solid(tiled(polygons, tiles), frame)), camera, SIZE) & footprint
+    return rendered, truth, footprint
+
+
+def _assert_sane(rendered: np.ndarray, footprint: np.ndarray) -> None:
+    hit = rendered[..., 3] > 0
+    assert set(np.unique(rendered[..., 3])) <= {0, 255}
+    assert not (hit & ~footprint).any(), "drawn outside the surface"
+    lit = rendered[hit][:, :3].astype(int)
+    low, high = math.floor(AMBIENT * BASE * 255) - 1, math.ceil(BASE * 255) + 1
+    assert ((lit >= low) & (lit <= high)).all(), "a pixel is shaded outside the light's range (NaN normal?)"
+
+
+@pytest.fixture(scope="module")
+def sheet():
+    return extrutool.bake(builtin.rasterize(builtin.shape_sheet(), 512, 512))
+
+
+UPRIGHT = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
+
+
+@pytest.mark.parametrize("theta", [0.0, 0.01, 45.0, 80.0])
+def test_views_from_perpendicular_to_steep(gl, tmp_path, sheet, theta):
+    emap = sheet
+    rendered, truth, footprint = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(theta))
+    _assert_sane(rendered, footprint)
+    assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
+
+
+@pytest.mark.parametrize("theta", [89.0, 89.99])
+def test_grazing_views_stay_finite_and_inside(gl, tmp_path, sheet, theta):
+    emap = sheet
+    rendered, truth, footprint = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(theta))
+    _assert_sane(rendered, footprint)
+    hit = rendered[..., 3] > 0
+    if truth.sum() >= 200:
+        assert iou(hit, truth) >= 0.9
+    else:  # a sliver of a surface: just no spurious hits beyond one pixel row of the truth
+        assert np.count_nonzero(hit & ~truth) <= max(20, truth.sum())
+
+
+def test_exactly_vertical_ray_with_up_along_the_view(gl, tmp_path, sheet):
+    emap = sheet
+    camera = Camera((0.0, 0.0, 2.0), (0.0, 0.0, 0.0), (0.0, 0.0, 1.0), fov_deg=40.0, near=0.1, far=10.0)
+    rendered, truth, footprint = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, camera)
+    _assert_sane(rendered, footprint)
+    assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
+
+
+@pytest.mark.parametrize(
+    "uvs",
+    [[(1.0, 0.0), (0.0, 0.0), (0.0, 1.0), (1.0, 1.0)], [(0.0, 1.0), (1.0, 1.0), (1.0, 0.0), (0.0, 0.0)]],
+    ids=["mirrored-u", "mirrored-v"],
+)
+def test_mirrored_uvs_give_the_mirror_image(gl, tmp_path, sheet, uvs):
+    emap = sheet
+    mesh = _quad_with_uvs(uvs)
+    for theta in (45.0, 70.0):
+        rendered, truth, footprint = _render_and_truth(tmp_path, mesh, emap, _camera(theta, 200.0))
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
+    # ... and not the unmirrored extrusion: the check can tell the two apart.
+    unmirrored = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(70.0, 200.0))[1]
+    assert iou(rendered[..., 3] > 0, unmirrored) < 0.9
+
+
+def test_non_square_map_four_to_one(gl, tmp_path, sheet):
+    """A 1024 x 256 map on a 2 m x 1 m quad: texels 2 mm by 4 mm, the elliptical case."""
+    emap = extrutool.bake(builtin.rasterize(builtin.shape_sheet(), 1024, 256))
+    quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
+    for theta, phi in ((0.0, 0.0), (45.0, 10.0), (45.0, 100.0), (70.0, 60.0)):
+        camera = _camera(theta, phi, distance=3.5)
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, camera)
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, (theta, phi)
+
+
+def test_tiled_map_repeats_without_crossing_copies(gl, tmp_path, sheet):
+    emap = extrutool.bake(builtin.rasterize(builtin.shape_sheet(), 256, 256))
+    quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
+    for theta, phi in ((30.0, 20.0), (65.0, 160.0)):
+        camera = _camera(theta, phi, distance=3.5)
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, camera, tiles=(3, 2))
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, (theta, phi)
+
+
+def test_degenerate_uvs_render_the_plain_surface(gl, tmp_path, sheet):
+    emap = sheet
+    mesh = _quad_with_uvs([(0.5, 0.5)] * 4)
+    path = tmp_path / "flat.glb"
+    extrutool.save_asset(extrutool.apply(mesh, emap, depth=DEPTH), path)
+    camera = _camera(40.0)
+    rendered = extrutool.preview(path, size=SIZE, camera=camera)
+    footprint = coverage(mesh.positions[mesh.indices].reshape(-1, 3), camera, SIZE)
+    _assert_sane(rendered, footprint)
+    assert ((rendered[..., 3] > 0) == footprint).all()
+
+
+def test_renders_are_deterministic(gl, tmp_path, sheet):
+    emap = sheet
+    path = tmp_path / "asset.glb"
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=DEPTH), path)
+    first = extrutool.preview(path, size=SIZE, camera=_camera(50.0))
+    assert first.tobytes() == extrutool.preview(path, size=SIZE, camera=_camera(50.0)).tobytes()
+
+
+def test_disabled_features_are_absent_from_the_compiled_source():
+    plain = compose("surface.frag", RenderFeatures())
+    extruded = compose("surface.frag", RenderFeatures(extrusion=True))
+    tiled_source = compose("surface.frag", RenderFeatures(extrusion=True, tiled=True))
+    assert "#define FEATURE_EXTRUSION" not in plain and "#define FEATURE_TILED" not in plain
+    assert "#define FEATURE_EXTRUSION 1" in extruded and "#define FEATURE_TILED" not in extruded
+    assert "#define FEATURE_TILED 1" in tiled_source
+    assert compose("surface.frag", RenderFeatures(tiled=True)) == plain  # canonical: tiling needs a map
+
+
+def test_program_cache_compiles_each_key_once(gl):
+    cache = ProgramCache(gl)
+    plain, extruded = cache.get(RenderFeatures()), cache.get(RenderFeatures(extrusion=True))
+    assert plain is not extruded
+    assert cache.get(RenderFeatures(tiled=True)) is plain
+    assert "u_map_nearest" in extruded and "u_map_nearest" not in plain  # the march is really gone
