@@ -1,0 +1,146 @@
+"""The command line: success paths and every bad input the end-to-end issue names.
+
+Each failure must print exactly one line on stderr naming the file and the problem, exit with
+status 2 (usage) or 1 (input), and leave no output file behind (an existing one untouched).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import extrutool
+from extrutool import builtin
+from extrutool.cli import main
+from extrutool.images import write_image
+
+
+@pytest.fixture(scope="module")
+def files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("inputs")
+    shape = folder / "shape.png"
+    write_image(builtin.shape_sheet_image(64), shape)
+    extrusion_map = folder / "map.png"
+    extrutool.save_map(extrutool.bake(shape), extrusion_map)
+    mesh = folder / "quad.obj"
+    builtin.write_obj(builtin.quad(), mesh)
+    asset = folder / "quad.glb"
+    extrutool.save_asset(extrutool.apply(mesh, extrusion_map, depth=0.05), asset)
+    (folder / "junk.png").write_text("this is not an image\n")
+    (folder / "junk.obj").write_bytes(b"\x00\x01 not a mesh \xff" * 10)
+    (folder / "junk.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage")
+    (folder / "empty.png").write_bytes(b"")
+    (folder / "no-uv.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    write_image(np.zeros((8, 8), np.uint8), folder / "black.png")
+    write_image(np.zeros((8, 8, 4), np.uint8), folder / "not-a-map.png")
+    (folder / "a-folder.png").mkdir()
+    return folder
+
+
+def _run(argv: list[str], capsys) -> tuple[int, str, str]:
+    status = main(argv)
+    captured = capsys.readouterr()
+    return status, captured.out, captured.err
+
+
+def test_bake_apply_preview_from_the_command_line(files, tmp_path, capsys, gl):
+    map_path, asset, image = tmp_path / "m.png", tmp_path / "a.glb", tmp_path / "p.png"
+    assert _run(["bake", str(files / "shape.png"), "-o", str(map_path), "--max-distance", "16"], capsys)[0] == 0
+    assert extrutool.load_map(map_path).max_distance == 16.0
+    apply_args = ["apply", str(files / "quad.obj"), "-m", str(map_path), "-o", str(asset), "--depth", "0.05"]
+    assert _run([*apply_args, "--tiles", "2,2"], capsys)[0] == 0
+    camera = ["--eye", "0.5,0.4,1.6", "--target", "0,0,0", "--up", "0,1,0", "--fov", "45"]
+    assert _run(["preview", str(asset), "-o", str(image), "--size", "96x64", *camera], capsys)[0] == 0
+    pixels = extrutool.images.read_image(image).pixels
+    assert pixels.shape == (64, 96, 4) and 0 < (pixels[..., 3] > 0).mean() < 1
+
+
+BAD = [
+    # (command line with {f} for the inputs folder and {o} for the output, exit status, text in the message)
+    ("bake {f}/missing.png -o {o}.png", 1, "missing.png: no such file"),
+    ("bake {f}/empty.png -o {o}.png", 1, "empty.png: file is empty"),
+    ("bake {f}/a-folder.png -o {o}.png", 1, "a-folder.png: not a regular file"),
+    ("bake {f}/junk.png -o {o}.png", 1, "junk.png: not a readable image"),
+    ("bake {f}/black.png -o {o}.png", 1, "black.png: shape is empty"),
+    ("bake {f}/shape.png -o {f}/no/such/dir/map.png", 2, "output folder does not exist"),
+    ("bake {f}/shape.png -o {f}/shape.png", 2, "overwrite the input"),
+    ("bake {f}/shape.png -o {o}.jpg", 2, ".png (8 or 16 bit) or .exr"),
+    ("bake {f}/shape.png -o {o}.png --threshold 2", 2, "--threshold"),
+    ("bake {f}/shape.png -o {o}.png --max-distance 0", 2, "--max-distance"),
+    ("apply {f}/junk.obj -m {f}/map.png -o {o}.glb --depth 0.1", 1, "junk.obj"),
+    ("apply {f}/junk.glb -m {f}/map.png -o {o}.glb --depth 0.1", 1, "junk.glb: not a readable glb mesh"),
+    (
+        "apply {f}/no-uv.obj -m {f}/map.png -o {o}.glb --depth 0.1",
+        1,
+        "no-uv.obj: mesh 'no-uv.obj' has no texture coordinates",
+    ),
+    ("apply {f}/shape.png -m {f}/map.png -o {o}.glb --depth 0.1", 2, "shape.png: unsupported mesh type"),
+    (
+        "apply {f}/quad.obj -m {f}/not-a-map.png -o {o}.glb --depth 0.1",
+        1,
+        "not-a-map.png: not an extrutool extrusion map",
+    ),
+    ("apply {f}/quad.obj -m {f}/missing.png -o {o}.glb --depth 0.1", 1, "missing.png: no such file"),
+    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0", 2, "--depth: must be a positive number"),
+    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth -0.1", 2, "--depth: must be a positive number"),
+    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth nan", 2, "--depth: must be a positive number"),
+    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --tiles 0,1", 2, "--tiles"),
+    ("apply {f}/quad.obj -m {f}/map.png -o {o}.gltf --depth 0.1", 2, "must be a .glb file"),
+    ("preview {f}/missing.glb -o {o}.png", 1, "missing.glb: no such file"),
+    ("preview {f}/junk.glb -o {o}.png", 1, "junk.glb: not a valid glTF file"),
+    ("preview {f}/quad.obj -o {o}.png", 1, "quad.obj: not a valid glTF file"),
+    ("preview {f}/quad.glb -o {o}.png --size 0x10", 2, "--size"),
+    ("preview {f}/quad.glb -o {o}.png --eye 0,0,0 --target 0,0,0", 2, "eye and target must differ"),
+]
+
+
+@pytest.mark.parametrize(("command", "status", "message"), BAD, ids=[c for c, _, _ in BAD])
+def test_bad_input_gives_one_line_and_no_output(files, tmp_path, capsys, command, status, message):
+    output = tmp_path / "out"
+    argv = command.format(f=files, o=output).split()
+    inputs_before = {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
+    code, _, err = _run(argv, capsys)
+    assert code == status, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], err
+    assert "Traceback" not in err
+    assert list(tmp_path.iterdir()) == [], "a failed command left a file behind"
+    assert inputs_before == {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
+
+
+def test_failed_run_leaves_an_existing_output_untouched(files, tmp_path, capsys):
+    output = tmp_path / "map.png"
+    output.write_bytes(b"previous result")
+    status, _, _ = _run(["bake", str(files / "black.png"), "-o", str(output)], capsys)
+    assert status == 1 and output.read_bytes() == b"previous result"
+
+
+def test_full_shape_warns_on_one_line(files, tmp_path, capsys):
+    white = tmp_path / "white.png"
+    write_image(np.full((8, 8), 255, np.uint8), white)
+    status, _, err = _run(["bake", str(white), "-o", str(tmp_path / "m.png")], capsys)
+    assert status == 0 and err.strip().splitlines() == [
+        f"extrutool: warning: {white}: every pixel is shape; the map renders as a flat top face"
+    ]
+
+
+@pytest.mark.parametrize("command", ["", "bake", "apply", "preview", "demo"])
+def test_every_command_has_help(command):
+    args = [sys.executable, "-m", "extrutool", *([command] if command else []), "--help"]
+    result = subprocess.run(args, capture_output=True, text=True, check=False)
+    assert result.returncode == 0 and "usage: extrutool" in result.stdout
+
+
+def test_bad_usage_from_a_real_process_is_one_line(files, tmp_path):
+    """The process as a user runs it: exit status and stderr, without pytest in between."""
+    result = subprocess.run(
+        [sys.executable, "-m", "extrutool", "bake", str(files / "junk.png"), "-o", str(tmp_path / "m.png")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 1
+    assert result.stderr.strip() == f"extrutool: error: {files / 'junk.png'}: not a readable image (Not a PNG file)"

@@ -1,0 +1,132 @@
+"""glTF out and back: Khronos validator, other readers, the extras schema, input formats."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pygltflib
+import pytest
+import trimesh
+
+import extrutool
+from extrutool import builtin
+from extrutool.errors import InputError
+from extrutool.material import EXTRAS_KEY, SCHEMA_VERSION, material_from_extras
+
+from .conftest import assert_valid_gltf
+
+
+@pytest.fixture(scope="module")
+def emap():
+    return extrutool.bake(builtin.rasterize(builtin.shape_sheet(), 128, 128))
+
+
+@pytest.mark.parametrize("tiles", [(1.0, 1.0), (4.0, 2.0)])
+def test_written_asset_passes_the_khronos_validator(tmp_path, emap, gltf_validator, tiles):
+    path = tmp_path / "crate.glb"
+    extrutool.save_asset(extrutool.apply(builtin.box(), emap, depth=0.05, tiles=tiles), path)
+    report = gltf_validator(path)
+    assert_valid_gltf(report)
+    # The only remark: the extrusion map texture is referenced from extras, which the validator cannot see.
+    assert [m["code"] for m in report["issues"]["messages"]] == ["UNUSED_OBJECT"]
+
+
+def test_other_readers_get_the_same_geometry_and_extras(tmp_path, emap):
+    mesh = builtin.box()
+    path = tmp_path / "crate.glb"
+    asset = extrutool.apply(mesh, emap, depth=0.05, tiles=(2.0, 3.0))
+    extrutool.save_asset(asset, path)
+
+    loaded = trimesh.load(path, force="mesh", process=False)
+    np.testing.assert_allclose(loaded.vertices, mesh.positions, atol=1e-6)
+    np.testing.assert_array_equal(loaded.faces, mesh.indices)
+    np.testing.assert_allclose(loaded.visual.uv[:, 1], 1.0 - mesh.uvs[:, 1], atol=1e-6)  # trimesh flips v
+
+    gltf = pygltflib.GLTF2().load(str(path))
+    extras = gltf.materials[0].extras[EXTRAS_KEY]
+    assert extras == asset.material.to_extras(map_texture_index=1)
+    assert extras["version"] == SCHEMA_VERSION and extras["tiles"] == [2.0, 3.0]
+    transform = gltf.materials[0].pbrMetallicRoughness.baseColorTexture.extensions["KHR_texture_transform"]
+    assert transform == {"scale": [2.0, 3.0]}
+    assert gltf.materials[0].alphaMode == "MASK"
+
+
+def test_scene_round_trip_keeps_map_levels_and_material(tmp_path, emap):
+    path = tmp_path / "quad.glb"
+    asset = extrutool.apply(builtin.quad(2.0, 1.0), emap, depth=0.1)
+    extrutool.save_asset(asset, path)
+    (primitive,) = extrutool.load_scene(path).primitives
+    assert primitive.extrusion == asset.material
+    np.testing.assert_array_equal(primitive.map_pixels, emap.to_rgba(8))
+    np.testing.assert_allclose(primitive.mesh.positions, asset.meshes[0].positions)
+
+
+def test_obj_uvs_are_converted_to_the_gltf_convention(tmp_path):
+    path = tmp_path / "quad.obj"
+    builtin.write_obj(builtin.quad(), path)  # writes v_obj = 1 - v_gltf
+    (mesh,) = extrutool.load_mesh(path)
+    np.testing.assert_allclose(mesh.uvs, builtin.quad().uvs, atol=1e-6)
+
+
+def test_node_transforms_are_applied(tmp_path):
+    scene = trimesh.Scene()
+    quad = builtin.quad()
+    geometry = trimesh.Trimesh(quad.positions, quad.indices, process=False)
+    geometry.visual = trimesh.visual.TextureVisuals(uv=np.column_stack([quad.uvs[:, 0], 1 - quad.uvs[:, 1]]))
+    scene.add_geometry(geometry, transform=trimesh.transformations.translation_matrix((0.0, 0.0, 3.0)))
+    path = tmp_path / "moved.glb"
+    scene.export(path)
+    (mesh,) = extrutool.load_mesh(path)
+    np.testing.assert_allclose(mesh.positions[:, 2], 3.0, atol=1e-6)
+
+
+def _extras(asset) -> dict:
+    return {EXTRAS_KEY: asset.material.to_extras(map_texture_index=1)}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda d: d.update(version=2), "newer than this extrutool reads"),
+        (lambda d: d.update(version="1"), "unsupported schema version"),
+        (lambda d: d.pop("depth"), "missing field"),
+        (lambda d: d.update(depth=-1.0), "depth must be a positive"),
+        (lambda d: d.update(tiles=[1.0]), "tiles must be"),
+        (lambda d: d.update(maxSteps=100000), "maxSteps must be between"),
+        (lambda d: d["extrusionMap"].update(index=-1), "texture index"),
+        (lambda d: d.update(tileable="yes"), "tileable"),
+    ],
+)
+def test_extras_are_validated_on_read(emap, change, message):
+    extras = _extras(extrutool.apply(builtin.quad(), emap, depth=0.1))
+    changed = copy.deepcopy(extras)
+    change(changed[EXTRAS_KEY])
+    with pytest.raises(InputError, match=message):
+        material_from_extras(changed, "asset.glb", "m")
+    assert material_from_extras(extras, "asset.glb", "m") is not None
+
+
+def test_asset_requiring_an_unknown_extension_is_refused(tmp_path, emap):
+    path = tmp_path / "asset.glb"
+    extrutool.save_asset(extrutool.apply(builtin.quad(), emap, depth=0.1), path)
+    gltf = pygltflib.GLTF2().load(str(path))
+    gltf.extensionsUsed = ["KHR_draco_mesh_compression"]
+    gltf.extensionsRequired = ["KHR_draco_mesh_compression"]
+    bad = tmp_path / "draco.glb"
+    gltf.save_binary(str(bad))
+    with pytest.raises(InputError, match="KHR_draco_mesh_compression"):
+        extrutool.load_scene(bad)
+
+
+def test_plain_gltf_text_with_embedded_buffer_renders(gl, tmp_path, emap):
+    """A .gltf (JSON, data: URI buffers) from another tool loads and previews as a plain surface."""
+    box = builtin.box()
+    geometry = trimesh.Trimesh(box.positions, box.indices, process=False)
+    path = tmp_path / "plain.gltf"
+    path.write_text(
+        json.dumps(json.loads(trimesh.exchange.gltf.export_gltf(geometry, embed_buffers=True)["model.gltf"]))
+    )
+    rgba = extrutool.preview(path, size=(64, 64))
+    assert (rgba[..., 3] > 0).mean() > 0.2 and rgba[0, 0, 3] == 0

@@ -1,0 +1,69 @@
+"""Packaging and the built-in assets: a plain (non-editable) install renders; the demo works."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+
+from extrutool import builtin
+from extrutool.demo import run_demo
+from extrutool.images import read_image
+
+from .conftest import REPO, assert_valid_gltf
+
+
+def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
+    wheels, target = tmp_path / "wheels", tmp_path / "site"
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", REPO, "--no-deps", "--no-build-isolation", "-q", "-w", str(wheels)],
+        check=True,
+        capture_output=True,
+    )
+    (wheel,) = wheels.glob("extrutool-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for shader in ("surface.vert", "surface.frag", "extrusion_march.glsl", "lighting.glsl"):
+        assert f"extrutool/shaders/{shader}" in names
+    assert {"extrutool/assets/shapes.png", "extrutool/assets/crate.obj"} <= names
+    subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+        check=True,
+        capture_output=True,
+    )
+    script = (
+        "import extrutool, extrutool.demo as d, sys\n"
+        f"assert extrutool.__file__.startswith({str(target)!r}), extrutool.__file__\n"
+        f"out = d.run_demo({str(tmp_path / 'demo')!r})\n"
+        "print(out.preview)\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(target)}
+    result = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert read_image(result.stdout.strip()).pixels[..., 3].max() == 1.0
+
+
+def test_built_in_assets_are_what_the_generator_makes(tmp_path):
+    builtin.write_assets(tmp_path)
+    for name in ("shapes.png", "crate.obj"):
+        shipped = builtin.asset_path(name)
+        if name.endswith(".png"):
+            np.testing.assert_array_equal(read_image(shipped).pixels, read_image(tmp_path / name).pixels)
+        else:
+            assert shipped.read_text() == (tmp_path / name).read_text()
+
+
+def test_demo_writes_a_valid_asset_and_a_preview_of_the_shapes(gl, tmp_path, gltf_validator):
+    outputs = run_demo(tmp_path / "demo")
+    assert_valid_gltf(gltf_validator(outputs.asset))
+    preview = read_image(outputs.preview).pixels
+    covered = preview[..., 3] > 0
+    assert preview.shape[2] == 4 and 0.1 < covered.mean() < 0.6
+    assert not covered[0].any() and not covered[:, 0].any(), "the framed asset touches the border"
+    # Relief, not a flat decal: walls in light and in shade give a spread of grey levels.
+    levels = np.unique(np.round(preview[covered][:, 0] * 255))
+    assert len(levels) > 40
