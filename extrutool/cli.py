@@ -61,34 +61,26 @@ def _size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
+def _bounded(
+    convert: Callable[[str], float], valid: Callable[[float], bool], requirement: str
+) -> Callable[[str], float]:
+    """An argparse type: ``convert`` the text, then insist on ``valid``."""
+
+    def parse(text: str) -> float:
+        try:
+            value = convert(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"invalid value {text!r}") from None
+        if not valid(value):
+            raise argparse.ArgumentTypeError(f"{requirement}, got {text!r}")
+        return value
+
+    return parse
 
 
-def _steps(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid step count {text!r}") from None
-    if not 1 <= value <= MAX_STEPS_LIMIT:
-        raise argparse.ArgumentTypeError(f"must be between 1 and {MAX_STEPS_LIMIT}, got {value}")
-    return value
-
-
-def _fraction(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid threshold {text!r}") from None
-    if not 0.0 <= value < 1.0:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text!r}")
-    return value
+_positive = _bounded(float, lambda v: math.isfinite(v) and v > 0, "must be a positive number")
+_steps = _bounded(int, lambda v: 1 <= v <= MAX_STEPS_LIMIT, f"must be between 1 and {MAX_STEPS_LIMIT}")
+_fraction = _bounded(float, lambda v: 0.0 <= v < 1.0, "must be in [0, 1)")
 
 
 def _require_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
