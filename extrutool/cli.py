@@ -14,7 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import __version__
-from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD
+from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD, ExtrutoolWarning
 from .camera import DEFAULT_FOV_DEG
 from .errors import ExtrutoolError, UsageError
 from .fileio import check_output_path
@@ -30,9 +30,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
-    parts = text.replace("x", ",").split(",") if what == "size" else text.split(",")
     try:
-        values = tuple(float(p) for p in parts)
+        values = tuple(float(p) for p in text.split(","))
     except ValueError:
         values = ()
     if len(values) != count or not all(math.isfinite(v) for v in values):
@@ -42,6 +41,13 @@ def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
 
 def _vector(text: str) -> tuple[float, float, float]:
     return _floats(text, 3, "vector X,Y,Z")  # type: ignore[return-value]
+
+
+def _direction(text: str) -> tuple[float, float, float]:
+    values = _vector(text)
+    if not any(values):
+        raise argparse.ArgumentTypeError(f"invalid direction {text!r}: it must not be zero")
+    return values
 
 
 def _tiles(text: str) -> tuple[float, float]:
@@ -116,12 +122,13 @@ def _run_preview(args: argparse.Namespace) -> None:
 
     output = check_output_path(args.output, args.asset)
     _require_suffix(output, (".png",))
-    try:
-        pixels = preview(
-            args.asset, size=args.size, eye=args.eye, target=args.target, up=args.up, fov_deg=args.fov, light=args.light
-        )
-    except ValueError as error:  # a camera that cannot be built from the flags given
-        raise UsageError(str(error)) from None
+    if args.eye is not None and args.target is not None and args.eye == args.target:
+        raise UsageError("camera eye and target must differ")
+    if not args.fov < 180.0:
+        raise UsageError(f"--fov must be below 180 degrees, got {args.fov}")
+    pixels = preview(
+        args.asset, size=args.size, eye=args.eye, target=args.target, up=args.up, fov_deg=args.fov, light=args.light
+    )
     write_image(pixels, output)
 
 
@@ -200,7 +207,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--target", type=_vector, metavar="X,Y,Z", help="point looked at (default: the asset's centre)"
     )
     preview.add_argument(
-        "--up", type=_vector, default=(0.0, 1.0, 0.0), metavar="X,Y,Z", help="up direction (default 0,1,0)"
+        "--up", type=_direction, default=(0.0, 1.0, 0.0), metavar="X,Y,Z", help="up direction (default 0,1,0)"
     )
     preview.add_argument(
         "--fov",
@@ -211,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     preview.add_argument(
         "--light",
-        type=_vector,
+        type=_direction,
         metavar="X,Y,Z",
         help="direction towards the light (default: over the viewer's left shoulder)",
     )
@@ -234,17 +241,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exit_request:  # --help, --version, or a usage error already printed
         return int(exit_request.code or 0)
-    warnings.showwarning = _show_warning
-    try:
-        args.run(args)
-    except ExtrutoolError as error:
-        print(f"extrutool: error: {error}", file=sys.stderr)
-        return error.exit_status
-    except MemoryError:
-        print("extrutool: error: out of memory", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        return 130
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", ExtrutoolWarning)
+        warnings.showwarning = _show_warning
+        try:
+            args.run(args)
+        except ExtrutoolError as error:
+            print(f"extrutool: error: {error}", file=sys.stderr)
+            return error.exit_status
+        except OSError as error:  # the file system said no: unwritable output, full disk, ...
+            where = f"{error.filename}: " if error.filename else ""
+            print(f"extrutool: error: {where}{error.strerror or error}", file=sys.stderr)
+            return 1
+        except MemoryError:
+            print(f"extrutool: error: out of memory running '{args.command}'", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:
+            return 130
     return 0
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,7 @@ DISTANCE_METHODS = ("exact",)
 
 #: Bit depths a map can be stored at, by file suffix.
 PNG_BITS = (8, 16)
+_DTYPES = {8: np.dtype(np.uint8), 16: np.dtype(np.uint16), 32: np.dtype(np.float32)}
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,9 @@ class ExtrusionMap:
     max_distance: float
     tileable: bool = False
     distance_method: str = "exact"
+    #: The exact pixels this map was read from, if any: writing it again at the same bit depth
+    #: gives back those levels instead of re-quantising decoded floats.
+    stored_rgba: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.shape.ndim != 2 or self.distance.shape != self.shape.shape:
@@ -71,6 +75,8 @@ class ExtrusionMap:
 
     def to_rgba(self, bits: int = 8) -> np.ndarray:
         """Pack into the paper's RGBA layout as uint8 (bits=8), uint16 (16) or float32 (32)."""
+        if self.stored_rgba is not None and self.stored_rgba.dtype == _DTYPES.get(bits):
+            return self.stored_rgba.copy()
         normalised = np.clip(self.distance / np.float32(self.max_distance), 0.0, 1.0)
         gradient = np.clip(self.gradient * 0.5 + 0.5, 0.0, 1.0)
         if bits == 32:
@@ -86,16 +92,19 @@ class ExtrusionMap:
         rgba = np.empty((*self.shape.shape, 4), dtype)
         rgba[..., 0:2] = np.rint(gradient * top)  # a direction: nearest is best
         # Distances round *down*: a stored value never exceeds the true distance, so a march
-        # that trusts it cannot step through a wall. float64 keeps the scaling error far below
-        # one level.
+        # that trusts it cannot step through a wall. A map read from a file holds its levels
+        # as float64 multiples of maxDistance/top; the 1e-9-level tolerance absorbs their
+        # rounding so that writing such a map again gives back the same levels.
         levels = np.clip(self.distance.astype(np.float64) * (top / float(self.max_distance)), 0, top)
-        rgba[..., 2] = np.floor(levels)
+        rgba[..., 2] = np.floor(levels + 1e-9)
         rgba[..., 3] = np.where(self.shape, top, 0)
         return rgba
 
 
-def map_from_rgba(rgba: np.ndarray, metadata: dict[str, str], origin: str | os.PathLike[str]) -> ExtrusionMap:
-    """Rebuild a map from its RGBA pixels (floats in [0, 1]) and file metadata."""
+def map_from_rgba(
+    rgba: np.ndarray, metadata: dict[str, str], origin: str | os.PathLike[str], bits: int = 32
+) -> ExtrusionMap:
+    """Rebuild a map from its RGBA pixels (floats in [0, 1]), file metadata and bit depth."""
     if rgba.ndim != 3 or rgba.shape[2] != 4:
         channels = 1 if rgba.ndim == 2 else rgba.shape[2]
         raise InputError(f"an extrusion map has 4 channels (RGBA), this image has {channels}", origin)
@@ -113,12 +122,27 @@ def map_from_rgba(rgba: np.ndarray, metadata: dict[str, str], origin: str | os.P
     gradient = np.where(length > 1e-6, gradient / np.maximum(length, 1e-6), np.float32([1.0, 0.0]))
     return ExtrusionMap(
         shape=rgba[..., 3] >= 0.5,
-        distance=(rgba[..., 2] * np.float32(max_distance)).astype(np.float32),
+        distance=_stored_fraction(rgba[..., 2], bits) * max_distance,
         gradient=gradient.astype(np.float32),
         max_distance=max_distance,
         tileable=metadata.get("extrutool:tileable", "false").lower() == "true",
         distance_method=method,
+        stored_rgba=_stored_pixels(rgba, bits),
     )
+
+
+def _stored_pixels(rgba: np.ndarray, bits: int) -> np.ndarray:
+    if bits in PNG_BITS:
+        return np.rint(rgba.astype(np.float64) * ((1 << bits) - 1)).astype(_DTYPES[bits])
+    return rgba.astype(np.float32)
+
+
+def _stored_fraction(channel: np.ndarray, bits: int) -> np.ndarray:
+    """An integer channel's exact levels as float64 fractions (float32 decoding blurs them)."""
+    if bits in PNG_BITS:
+        top = (1 << bits) - 1
+        return np.rint(channel.astype(np.float64) * top) / top
+    return channel.astype(np.float64)
 
 
 def parse_max_distance(text: str | None, origin: str | os.PathLike[str]) -> float:
@@ -160,4 +184,4 @@ def save_map(extrusion_map: ExtrusionMap, path: str | os.PathLike[str], bits: in
 def load_map(path: str | os.PathLike[str]) -> ExtrusionMap:
     """Read a map written by :func:`save_map` (or any RGBA image carrying the metadata)."""
     image = read_image(path)
-    return map_from_rgba(image.pixels, image.metadata, path)
+    return map_from_rgba(image.pixels, image.metadata, path, image.bits)

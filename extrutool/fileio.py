@@ -38,6 +38,8 @@ def check_output_path(path: str | os.PathLike[str], *inputs: str | os.PathLike[s
         raise UsageError("output folder does not exist", p)
     if p.is_dir():
         raise UsageError("output path is a folder", p)
+    if not os.access(parent, os.W_OK):
+        raise UsageError("output folder is not writable", p)
     for source in inputs:
         src = Path(source)
         if src.exists() and p.exists() and os.path.samefile(src, p):
@@ -56,7 +58,10 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """
     target = Path(path)
     parent = target.parent if str(target.parent) else Path(".")
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=parent)
+    try:
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=parent)
+    except OSError as error:
+        raise UsageError(f"cannot create a file in the output folder ({error.strerror})", target) from None
     os.close(fd)
     tmp = Path(tmp_name)
     try:
@@ -68,9 +73,11 @@ def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as error:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
+        if isinstance(error, OSError) and error.filename in (str(tmp), tmp):
+            raise OSError(error.errno, error.strerror, str(target)) from None  # name the user's file
         raise
 
 

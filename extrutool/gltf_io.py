@@ -291,7 +291,10 @@ class _Reader:
         if image.bufferView is not None:
             data, _ = self.view_bytes(image.bufferView)
         elif image.uri and image.uri.startswith("data:"):
-            data = base64.b64decode(image.uri.partition(",")[2])
+            try:
+                data = base64.b64decode(image.uri.partition(",")[2], validate=True)
+            except ValueError:
+                raise self.fail(f"image {texture.source}: data URI is not valid base64") from None
         elif image.uri:
             data = self._external(image.uri, f"image {texture.source}")
         else:
@@ -303,21 +306,51 @@ class _Reader:
         return image.pixels
 
 
-def _node_matrix(node: pygltflib.Node) -> np.ndarray:
+def _numbers(value: object, count: int) -> np.ndarray | None:
+    """``value`` as ``count`` finite floats, or None when it is anything else."""
+    if not isinstance(value, (list, tuple)) or len(value) != count:
+        return None
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+        return None
+    array = np.asarray(value, np.float64)
+    return array if np.isfinite(array).all() else None
+
+
+def _node_matrix(node: pygltflib.Node, index: int, origin: Path) -> np.ndarray:
+    """The node's local transform (matrix or TRS), checked: finite and invertible."""
+
+    def fail(problem: str) -> InputError:
+        return InputError(f"node {index}: {problem}", origin)
+
     if node.matrix is not None:
-        return np.asarray(node.matrix, np.float64).reshape(4, 4).T  # glTF stores column-major
-    translation = np.asarray(node.translation or (0, 0, 0), np.float64)
-    x, y, z, w = node.rotation or (0, 0, 0, 1)
-    rotation = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-    matrix = np.eye(4)
-    matrix[:3, :3] = rotation * np.asarray(node.scale or (1, 1, 1), np.float64)
-    matrix[:3, 3] = translation
+        values = _numbers(node.matrix, 16)
+        if values is None:
+            raise fail("matrix must be 16 finite numbers")
+        matrix = values.reshape(4, 4).T  # glTF stores column-major
+    else:
+        parts = {}
+        for name, count, default in (
+            ("translation", 3, (0, 0, 0)),
+            ("rotation", 4, (0, 0, 0, 1)),
+            ("scale", 3, (1, 1, 1)),
+        ):
+            value = getattr(node, name)
+            parts[name] = _numbers(default if value is None else value, count)
+            if parts[name] is None:
+                raise fail(f"{name} must be {count} finite numbers")
+        x, y, z, w = parts["rotation"] / max(np.linalg.norm(parts["rotation"]), 1e-30)
+        rotation = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        matrix = np.eye(4)
+        matrix[:3, :3] = rotation * parts["scale"]
+        matrix[:3, 3] = parts["translation"]
+    if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise fail("transform is singular (a zero scale?)")
     return matrix
 
 
@@ -358,7 +391,11 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
             else:
                 material = reader.item(gltf.materials, index, "material")
                 pbr = material.pbrMetallicRoughness
-                color = tuple(pbr.baseColorFactor) if pbr and pbr.baseColorFactor else (1.0, 1.0, 1.0, 1.0)
+                factor = pbr.baseColorFactor if pbr and pbr.baseColorFactor is not None else (1.0, 1.0, 1.0, 1.0)
+                checked = _numbers(factor, 4)
+                if checked is None or not ((checked >= 0) & (checked <= 1)).all():
+                    raise InputError(f"material {index}: baseColorFactor must be 4 numbers in [0, 1]", p)
+                color = tuple(float(c) for c in checked)
                 parsed = material_from_extras(material.extras, p, material.name or f"#{index}")
                 pixels = None
                 extrusion = None
@@ -376,11 +413,16 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
                 materials[index] = (color, extrusion, pixels, bool(material.doubleSided))
         return materials[index]
 
+    visited: set[int] = set()
+
     def visit(node_index: int, parent: np.ndarray, depth: int) -> None:
         if depth > 64:
-            raise InputError("node hierarchy is deeper than 64 levels (or has a cycle)", p)
+            raise InputError("node hierarchy is deeper than 64 levels", p)
         node = reader.item(gltf.nodes, node_index, "node")
-        matrix = parent @ _node_matrix(node)
+        if node_index in visited:  # glTF nodes have one parent; a repeat is a cycle or a DAG bomb
+            raise InputError(f"node {node_index} appears more than once in the scene's hierarchy", p)
+        visited.add(node_index)
+        matrix = parent @ _node_matrix(node, node_index, p)
         if node.mesh is not None:
             mesh = reader.item(gltf.meshes, node.mesh, "mesh")
             for number, primitive in enumerate(mesh.primitives):
@@ -410,6 +452,9 @@ def _primitive_mesh(
     positions = reader.accessor(attributes.POSITION, ("VEC3",)).astype(np.float32)
     count = len(positions)
     if primitive.indices is not None:
+        index_type = reader.item(reader.gltf.accessors, primitive.indices, "accessor").componentType
+        if index_type not in (5121, 5123, 5125):
+            raise reader.fail(f"primitive {name}: indices must be unsigned integers, not componentType {index_type}")
         indices = reader.accessor(primitive.indices, ("SCALAR",)).reshape(-1).astype(np.int64)
     else:
         indices = np.arange(count, dtype=np.int64)

@@ -7,7 +7,11 @@ would destroy R, G and B wherever A is 0, so every read and write here says othe
 
 from __future__ import annotations
 
+import contextlib
 import os
+import sys
+import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -42,9 +46,39 @@ def _data_spec_config() -> oiio.ImageSpec:
     return config
 
 
+@contextlib.contextmanager
+def _decoder_chatter() -> Iterator[list[str]]:
+    """Collect what C decoders (libpng, libjpeg, ...) print straight to fd 2 during the block.
+
+    Their lines would otherwise break the one-line error contract; the list is filled on exit.
+    """
+    lines: list[str] = []
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 2)
+        try:
+            yield lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            sink.seek(0)
+            lines.extend(line for line in sink.read().decode("utf-8", "replace").splitlines() if line.strip())
+
+
 def read_image(path: str | os.PathLike[str]) -> Image:
     """Read any image OpenImageIO knows (PNG, JPEG, TIFF, EXR, ...), 1 to 4 channels."""
     p = readable_file(path)
+    with _decoder_chatter() as chatter:
+        try:
+            return _decode(p)
+        except InputError as error:
+            problem = error
+    detail = f" ({chatter[0].strip()[:160]})" if chatter and "(" not in problem.message else ""
+    raise InputError(problem.message + detail, p)
+
+
+def _decode(p: Path) -> Image:
     image_input = oiio.ImageInput.open(str(p), _data_spec_config())
     if image_input is None:
         detail = oiio.geterror().strip().splitlines()

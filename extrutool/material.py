@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .errors import InputError, UsageError
+from .extrusion_map import DISTANCE_METHODS
 
 EXTRAS_KEY = "extrutool"
 SCHEMA_VERSION = 1
@@ -75,6 +76,8 @@ def _check(material: ExtrusionMaterial) -> str | None:
         return f"mapSize must be two positive integers, got {material.map_size}"
     if material.tex_coord < 0:
         return f"texCoord must be >= 0, got {material.tex_coord}"
+    if material.distance_method not in DISTANCE_METHODS:
+        return f"distanceMethod must be one of {', '.join(DISTANCE_METHODS)}, got {material.distance_method!r}"
     return None
 
 

@@ -130,4 +130,8 @@ def _from_trimesh(geometry: object, matrix: np.ndarray, name: str, origin: Path)
     if "vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False):
         normals = np.asarray(geometry.vertex_normals, np.float64)
     mesh = surface_mesh(vertices, faces, uv_gltf, normals, name)
-    return mesh.transformed(matrix) if not np.allclose(matrix, np.eye(4)) else mesh
+    if np.allclose(matrix, np.eye(4)):
+        return mesh
+    if not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise InputError(f"mesh {name!r} has a singular or non-finite node transform", origin)
+    return mesh.transformed(matrix)

@@ -34,16 +34,18 @@ struct MarchHit {
     int steps;
 };
 
-bool inside_shape(vec2 p) {
-    return textureLod(u_map_nearest, p, 0.0).a >= 0.5;
-}
-
 // Ray parameter at which a point moving from p along dir leaves the box [lo, hi].
 float box_exit(vec2 p, vec2 dir, vec2 lo, vec2 hi) {
     vec2 edge = mix(lo, hi, step(0.0, dir));
     vec2 t = vec2(dir.x != 0.0 ? (edge.x - p.x) / dir.x : HUGE,
                   dir.y != 0.0 ? (edge.y - p.y) / dir.y : HUGE);
     return max(min(t.x, t.y), 0.0);
+}
+
+// The map texel at p, never across the domain's far edge: the sampler repeats, and at exactly
+// domain_hi it would read the opposite border's texels.
+vec4 map_at(vec2 p, vec2 sample_limit) {
+    return textureLod(u_map_nearest, min(p, sample_limit), 0.0);
 }
 
 MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
@@ -54,6 +56,8 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
     vec3 origin = vec3(start, 0.0);
     float speed = max(length(ray.xy * u_map_size), 1e-20);
     float s_end = min(1.0 / ray.z, box_exit(start, ray.xy, domain_lo, domain_hi));
+    vec2 sample_limit = domain_hi - 0.5 / u_map_size;
+    float nudge = 0.01 / speed;  // a hundredth of a texel: enough to land in the next copy
 
     float s = 0.0;
     float s_outside = 0.0;  // last parameter known to be outside the shape
@@ -65,7 +69,7 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         }
         hit.steps = i + 1;
         vec3 p = origin + s * ray;
-        vec4 texel = textureLod(u_map_nearest, p.xy, 0.0);
+        vec4 texel = map_at(p.xy, sample_limit);
         if (texel.a >= 0.5) {
             hit.found = true;
             hit.top = (i == 0);
@@ -77,24 +81,33 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         vec2 texel_position = p.xy * u_map_size;
         float off_centre = length(texel_position - (floor(texel_position) + 0.5));
         float safe = d - off_centre - HALF_DIAGONAL;
-        if (s >= s_end || safe >= speed * (s_end - s)) {
-            exhausted = false;  // left the volume, or no wall is reachable before leaving it
+        if (s >= s_end) {
+            exhausted = false;  // left the volume
             break;
         }
-        float advance = max(safe, MIN_STEP_TEXELS) / speed;
+        // How far this sample's distance can be trusted: to the exit, or, for a map that is not
+        // periodic, to the edge of the copy it was read in (it knows nothing of its neighbours).
+        float s_limit = s_end;
 #ifdef FEATURE_TILED
-        // A map that is not periodic knows nothing of its neighbouring copies: never step
-        // across a copy's edge on its word.
         vec2 cell = floor(p.xy);
-        advance = min(advance, box_exit(p.xy, ray.xy, cell, cell + 1.0) + 0.01 / speed);
+        s_limit = min(s_end, s + box_exit(p.xy, ray.xy, cell, cell + 1.0));
 #endif
-        s = min(s + advance, s_end);
+        if (safe >= speed * (s_limit - s)) {
+            if (s_limit >= s_end) {
+                exhausted = false;  // no wall is reachable before the ray leaves the volume
+                break;
+            }
+            s = min(s_limit + nudge, s_end);  // this copy is empty along the ray: on to the next
+            continue;
+        }
+        s = min(s + max(safe, MIN_STEP_TEXELS) / speed, min(s_limit + nudge, s_end));
     }
 
     if (!hit.found) {
         if (exhausted && d < ACCEPT_TEXELS) {
             hit.found = true;  // out of budget right next to a wall: call it the wall
             hit.p = origin + s * ray;
+            hit.p.xy = min(hit.p.xy, sample_limit);
         }
         return hit;
     }
@@ -106,12 +119,13 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
     float s_inside = s;
     for (int k = 0; k < REFINE_STEPS; ++k) {
         float mid = 0.5 * (s_outside + s_inside);
-        if (inside_shape((origin + mid * ray).xy)) {
+        if (map_at((origin + mid * ray).xy, sample_limit).a >= 0.5) {
             s_inside = mid;
         } else {
             s_outside = mid;
         }
     }
     hit.p = origin + s_inside * ray;
+    hit.p.xy = min(hit.p.xy, sample_limit);
     return hit;
 }

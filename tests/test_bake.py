@@ -84,7 +84,8 @@ def test_tiny_images(shape):
         warnings.simplefilter("ignore", ExtrutoolWarning)
         emap = extrutool.bake(mask)
     np.testing.assert_allclose(emap.distance, brute_force_distance(mask))
-    assert np.isfinite(emap.to_rgba(8)).all()
+    assert np.isfinite(emap.to_rgba(32)).all()
+    np.testing.assert_allclose(np.linalg.norm(emap.gradient, axis=-1), 1.0, atol=1e-5)
 
 
 def test_shape_mask_uses_alpha_when_it_varies_else_luminance():

@@ -6,10 +6,12 @@ status 2 (usage) or 1 (input), and leave no output file behind (an existing one 
 
 from __future__ import annotations
 
+import base64
 import subprocess
 import sys
 
 import numpy as np
+import pygltflib
 import pytest
 
 import extrutool
@@ -37,23 +39,56 @@ def files(tmp_path_factory):
     write_image(np.zeros((8, 8), np.uint8), folder / "black.png")
     write_image(np.zeros((8, 8, 4), np.uint8), folder / "not-a-map.png")
     (folder / "a-folder.png").mkdir()
+    (folder / "truncated.png").write_bytes(shape.read_bytes()[:200])
+    (folder / "nan.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
+    variants = {
+        "zero-scale.glb": lambda g: setattr(g.nodes[0], "scale", [0.0, 1.0, 1.0]),
+        "short-matrix.glb": lambda g: setattr(g.nodes[0], "matrix", [1.0, 0.0, 0.0]),
+        "bad-color.glb": lambda g: setattr(g.materials[0].pbrMetallicRoughness, "baseColorFactor", [1.0, 1.0]),
+        "shared-child.glb": _shared_child_graph,
+        "float-indices.glb": lambda g: setattr(g.accessors[g.meshes[0].primitives[0].indices], "componentType", 5126),
+        "bad-index.glb": lambda g: setattr(g.meshes[0].primitives[0], "indices", 999),
+        "future-schema.glb": lambda g: g.materials[0].extras["extrutool"].update(version=7),
+        "bad-data-uri.glb": lambda g: (
+            setattr(g.images[1], "bufferView", None),
+            setattr(g.images[1], "uri", "data:image/png;base64,@@@" + base64.b64encode(b"x").decode()),
+        ),
+    }
+    for name, change in variants.items():
+        _gltf_variant(asset, folder / name, change)
     return folder
 
 
-def _run(argv: list[str], capsys) -> tuple[int, str, str]:
+def _gltf_variant(source, target, change) -> None:
+    """A copy of the glTF ``source`` with ``change(gltf)`` applied, written to ``target``."""
+    gltf = pygltflib.GLTF2().load(str(source))
+    change(gltf)
+    gltf.save_binary(str(target))
+
+
+def _shared_child_graph(gltf) -> None:
+    """41 nodes, each listing the next one twice: 2**40 paths if a reader follows them all."""
+    first = len(gltf.nodes)
+    gltf.nodes += [pygltflib.Node(children=[first + i + 1, first + i + 1]) for i in range(40)] + [
+        pygltflib.Node(mesh=0)
+    ]
+    gltf.scenes[0].nodes = [first]
+
+
+def _run(argv: list[str], capfd) -> tuple[int, str, str]:
     status = main(argv)
-    captured = capsys.readouterr()
+    captured = capfd.readouterr()
     return status, captured.out, captured.err
 
 
-def test_bake_apply_preview_from_the_command_line(files, tmp_path, capsys, gl):
+def test_bake_apply_preview_from_the_command_line(files, tmp_path, capfd, gl):
     map_path, asset, image = tmp_path / "m.png", tmp_path / "a.glb", tmp_path / "p.png"
-    assert _run(["bake", str(files / "shape.png"), "-o", str(map_path), "--max-distance", "16"], capsys)[0] == 0
+    assert _run(["bake", str(files / "shape.png"), "-o", str(map_path), "--max-distance", "16"], capfd)[0] == 0
     assert extrutool.load_map(map_path).max_distance == 16.0
     apply_args = ["apply", str(files / "quad.obj"), "-m", str(map_path), "-o", str(asset), "--depth", "0.05"]
-    assert _run([*apply_args, "--tiles", "2,2"], capsys)[0] == 0
+    assert _run([*apply_args, "--tiles", "2,2"], capfd)[0] == 0
     camera = ["--eye", "0.5,0.4,1.6", "--target", "0,0,0", "--up", "0,1,0", "--fov", "45"]
-    assert _run(["preview", str(asset), "-o", str(image), "--size", "96x64", *camera], capsys)[0] == 0
+    assert _run(["preview", str(asset), "-o", str(image), "--size", "96x64", *camera], capfd)[0] == 0
     pixels = extrutool.images.read_image(image).pixels
     assert pixels.shape == (64, 96, 4) and 0 < (pixels[..., 3] > 0).mean() < 1
 
@@ -65,6 +100,8 @@ BAD = [
     ("bake {f}/a-folder.png -o {o}.png", 1, "a-folder.png: not a regular file"),
     ("bake {f}/junk.png -o {o}.png", 1, "junk.png: not a readable image"),
     ("bake {f}/black.png -o {o}.png", 1, "black.png: shape is empty"),
+    ("bake {f}/truncated.png -o {o}.png", 1, "truncated.png: "),
+    ("bake {f}/shape.png -o /proc/map.png", 2, "/proc/map.png: cannot create a file in the output folder"),
     ("bake {f}/shape.png -o {f}/no/such/dir/map.png", 2, "output folder does not exist"),
     ("bake {f}/shape.png -o {f}/shape.png", 2, "overwrite the input"),
     ("bake {f}/shape.png -o {o}.jpg", 2, ".png (8 or 16 bit) or .exr"),
@@ -78,6 +115,8 @@ BAD = [
         "no-uv.obj: mesh 'no-uv.obj' has no texture coordinates",
     ),
     ("apply {f}/shape.png -m {f}/map.png -o {o}.glb --depth 0.1", 2, "shape.png: unsupported mesh type"),
+    ("apply {f}/nan.obj -m {f}/map.png -o {o}.glb --depth 0.1", 1, "nan.obj: mesh 'nan.obj' has NaN or infinite"),
+    ("apply {f}/zero-scale.glb -m {f}/map.png -o {o}.glb --depth 0.1", 1, "zero-scale.glb: mesh"),
     (
         "apply {f}/quad.obj -m {f}/not-a-map.png -o {o}.glb --depth 0.1",
         1,
@@ -94,15 +133,30 @@ BAD = [
     ("preview {f}/quad.obj -o {o}.png", 1, "quad.obj: not a valid glTF file"),
     ("preview {f}/quad.glb -o {o}.png --size 0x10", 2, "--size"),
     ("preview {f}/quad.glb -o {o}.png --eye 0,0,0 --target 0,0,0", 2, "eye and target must differ"),
+    ("preview {f}/quad.glb -o {o}.png --up 0,0,0", 2, "--up: invalid direction"),
+    ("preview {f}/quad.glb -o {o}.png --light 0,0,0", 2, "--light: invalid direction"),
+    ("preview {f}/quad.glb -o {o}.png --fov 180", 2, "--fov must be below 180"),
+    ("preview {f}/zero-scale.glb -o {o}.png", 1, "zero-scale.glb: node 0: transform is singular"),
+    ("preview {f}/short-matrix.glb -o {o}.png", 1, "short-matrix.glb: node 0: matrix must be 16 finite numbers"),
+    ("preview {f}/bad-color.glb -o {o}.png", 1, "bad-color.glb: material 0: baseColorFactor must be 4 numbers"),
+    ("preview {f}/shared-child.glb -o {o}.png", 1, "appears more than once in the scene's hierarchy"),
+    ("preview {f}/float-indices.glb -o {o}.png", 1, "float-indices.glb: primitive quad/0: indices must be unsigned"),
+    ("preview {f}/bad-index.glb -o {o}.png", 1, "bad-index.glb: accessor index 999 is out of range"),
+    (
+        "preview {f}/future-schema.glb -o {o}.png",
+        1,
+        "future-schema.glb: material 'extrusion': extras.extrutool: schema version 7 is newer",
+    ),
+    ("preview {f}/bad-data-uri.glb -o {o}.png", 1, "bad-data-uri.glb: image 1: data URI is not valid base64"),
 ]
 
 
 @pytest.mark.parametrize(("command", "status", "message"), BAD, ids=[c for c, _, _ in BAD])
-def test_bad_input_gives_one_line_and_no_output(files, tmp_path, capsys, command, status, message):
+def test_bad_input_gives_one_line_and_no_output(files, tmp_path, capfd, command, status, message):
     output = tmp_path / "out"
     argv = command.format(f=files, o=output).split()
     inputs_before = {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
-    code, _, err = _run(argv, capsys)
+    code, _, err = _run(argv, capfd)
     assert code == status, err
     lines = err.strip().splitlines()
     assert len(lines) == 1 and message in lines[0], err
@@ -111,17 +165,17 @@ def test_bad_input_gives_one_line_and_no_output(files, tmp_path, capsys, command
     assert inputs_before == {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
 
 
-def test_failed_run_leaves_an_existing_output_untouched(files, tmp_path, capsys):
+def test_failed_run_leaves_an_existing_output_untouched(files, tmp_path, capfd):
     output = tmp_path / "map.png"
     output.write_bytes(b"previous result")
-    status, _, _ = _run(["bake", str(files / "black.png"), "-o", str(output)], capsys)
+    status, _, _ = _run(["bake", str(files / "black.png"), "-o", str(output)], capfd)
     assert status == 1 and output.read_bytes() == b"previous result"
 
 
-def test_full_shape_warns_on_one_line(files, tmp_path, capsys):
+def test_full_shape_warns_on_one_line(files, tmp_path, capfd):
     white = tmp_path / "white.png"
     write_image(np.full((8, 8), 255, np.uint8), white)
-    status, _, err = _run(["bake", str(white), "-o", str(tmp_path / "m.png")], capsys)
+    status, _, err = _run(["bake", str(white), "-o", str(tmp_path / "m.png")], capfd)
     assert status == 0 and err.strip().splitlines() == [
         f"extrutool: warning: {white}: every pixel is shape; the map renders as a flat top face"
     ]
@@ -143,4 +197,21 @@ def test_bad_usage_from_a_real_process_is_one_line(files, tmp_path):
         check=False,
     )
     assert result.returncode == 1
-    assert result.stderr.strip() == f"extrutool: error: {files / 'junk.png'}: not a readable image (Not a PNG file)"
+    assert result.stderr.strip().startswith(f"extrutool: error: {files / 'junk.png'}: not a readable image (")
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_missing_egl_names_the_debian_packages(files, tmp_path, capfd, monkeypatch):
+    import moderngl
+
+    import extrutool.render.context as context
+
+    def no_egl(**_):
+        raise Exception("libEGL.so: cannot open shared object file")
+
+    monkeypatch.setattr(context, "_context", None)
+    monkeypatch.setattr(moderngl, "create_context", no_egl)
+    status, _, err = _run(["preview", str(files / "quad.glb"), "-o", str(tmp_path / "p.png")], capfd)
+    assert status == 1 and len(err.strip().splitlines()) == 1
+    assert "apt-get install libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri" in err
+    assert list(tmp_path.iterdir()) == []

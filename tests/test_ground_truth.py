@@ -71,8 +71,9 @@ def _coverage_iou(scene_setup, theta: float, phi: float) -> tuple[float, int]:
     asset_path, solid, footprint, normal = scene_setup
     camera = _camera(theta, phi, normal)
     rendered = extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera)
-    assert np.isfinite(rendered).all()
     inside_quad = coverage(footprint, camera, IMAGE_SIZE)
+    lit = rendered[rendered[..., 3] > 0][:, :3]
+    assert lit.min() >= 50 and lit.max() <= 205, "shading outside the light's range (a NaN normal?)"
     truth = coverage(solid, camera, IMAGE_SIZE) & inside_quad
     hit = rendered[..., 3] > 0
     assert not (hit & ~inside_quad).any(), "the preview drew outside the quad's footprint"

@@ -41,13 +41,13 @@ def _camera(theta_deg: float, phi_deg: float = 30.0, distance: float = 2.4) -> C
 IOU_TARGET = 0.995
 
 
-def _render_and_truth(tmp_path, mesh, emap, camera, tiles=(1, 1)):
+def _render_and_truth(tmp_path, mesh, emap, camera, tiles=(1, 1), depth=DEPTH):
     polygons = texel_polygons(emap.shape)
     path = tmp_path / "asset.glb"
-    extrutool.save_asset(extrutool.apply(mesh, emap, depth=DEPTH, tiles=tiles), path)
+    extrutool.save_asset(extrutool.apply(mesh, emap, depth=depth, tiles=tiles), path)
     rendered = extrutool.preview(path, size=SIZE, camera=camera)
     face = mesh.indices[0]
-    frame = uv_frame(mesh.positions[face], mesh.uvs[face], DEPTH)
+    frame = uv_frame(mesh.positions[face], mesh.uvs[face], depth)
     footprint = coverage(mesh.positions[mesh.indices].reshape(-1, 3), camera, SIZE)
     truth = coverage(mesh_triangles(extruded_solid(tiled(polygons, tiles), frame)), camera, SIZE) & footprint
     return rendered, truth, footprint
@@ -70,7 +70,7 @@ def sheet():
 UPRIGHT = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
 
 
-@pytest.mark.parametrize("theta", [0.0, 0.01, 45.0, 80.0])
+@pytest.mark.parametrize("theta", [0.0, 0.01, 45.0, 80.0, 89.0])
 def test_views_from_perpendicular_to_steep(gl, tmp_path, sheet, theta):
     emap = sheet
     rendered, truth, footprint = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(theta))
@@ -78,16 +78,23 @@ def test_views_from_perpendicular_to_steep(gl, tmp_path, sheet, theta):
     assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
 
 
-@pytest.mark.parametrize("theta", [89.0, 89.99])
-def test_grazing_views_stay_finite_and_inside(gl, tmp_path, sheet, theta):
-    emap = sheet
-    rendered, truth, footprint = _render_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(theta))
+@pytest.mark.parametrize("theta", [89.0, 89.9, 89.99])
+def test_grazing_views_over_a_wide_tiled_floor(gl, tmp_path, theta):
+    """The camera 3 m from where its centre ray meets a 60 m floor at ``theta`` off the normal
+    (0.5 mm above the floor at 89.99): every fragment grazes, the march must stay exact."""
+    mask = np.zeros((32, 32), bool)
+    mask[4:20, 6:22] = True
+    mask[24:27, :] = True  # a bar across the whole copy: walls meet at the copies' edges
+    emap = extrutool.bake(mask)
+    quad = _quad_with_uvs(UPRIGHT, 60.0, 60.0)
+    t = math.radians(theta)
+    camera = Camera(
+        (0.3, -29.0, 3.0 * math.cos(t)), (0.3, -29.0 + 3.0 * math.sin(t), 0.0), (0.0, 0.0, 1.0), 40.0, 0.001, 200.0
+    )
+    rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, camera, tiles=(30, 30), depth=0.05)
     _assert_sane(rendered, footprint)
-    hit = rendered[..., 3] > 0
-    if truth.sum() >= 200:
-        assert iou(hit, truth) >= 0.9
-    else:  # a sliver of a surface: just no spurious hits beyond one pixel row of the truth
-        assert np.count_nonzero(hit & ~truth) <= max(20, truth.sum())
+    assert truth.sum() > 5000
+    assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
 
 
 def test_exactly_vertical_ray_with_up_along_the_view(gl, tmp_path, sheet):
@@ -134,6 +141,35 @@ def test_tiled_map_repeats_without_crossing_copies(gl, tmp_path, sheet):
         rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, camera, tiles=(3, 2))
         _assert_sane(rendered, footprint)
         assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, (theta, phi)
+
+
+def _look(eye, target=(0.0, 0.0, 0.0)) -> Camera:
+    return Camera(eye, target, (0.0, 1.0, 0.0), fov_deg=40.0, near=0.1, far=10.0)
+
+
+def test_tiled_march_crosses_empty_copies_into_the_next_wall(gl, tmp_path):
+    """A wall at the start of each copy, seen through the empty rest of the previous copy."""
+    mask = np.zeros((128, 128), bool)
+    mask[:, :8] = True
+    emap = extrutool.bake(mask)
+    quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
+    for eye in ((-1.7, 0.0, 1.7), (-2.5, 0.0, 1.0), (1.9, 0.4, 1.4)):
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _look(eye), tiles=(4, 1), depth=0.15)
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, eye
+
+
+def test_shape_touching_the_border_does_not_wrap_round(gl, tmp_path):
+    """Rays leaving through one edge must not meet the shape on the opposite edge."""
+    mask = np.zeros((128, 128), bool)
+    mask[:64, 120:] = True
+    mask[64:, :8] = True
+    emap = extrutool.bake(mask)
+    quad = _quad_with_uvs(UPRIGHT)
+    for eye in ((1.6, 0.3, 1.2), (-1.6, -0.3, 1.2), (0.2, 1.6, 1.2), (0.1, -1.7, 1.0)):
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _look(eye), depth=0.15)
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, eye
 
 
 def test_degenerate_uvs_render_the_plain_surface(gl, tmp_path, sheet):

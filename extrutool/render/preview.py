@@ -10,7 +10,7 @@ import numpy as np
 from ..camera import Camera
 from ..frames import uv_derivatives
 from ..gltf_io import Primitive, Scene
-from .context import get_context, park_framebuffer
+from .context import RenderEnvironmentError, get_context, park_framebuffer
 from .programs import ProgramCache, RenderFeatures
 
 _VERTEX_FORMAT = ("3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv")
@@ -79,7 +79,7 @@ def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
         pixels = framebuffer.read(components=4, dtype="f1")
         error = ctx.error
         if error != "GL_NO_ERROR":
-            raise RuntimeError(f"OpenGL error during preview: {error}")
+            raise RenderEnvironmentError(f"the OpenGL driver reported {error} while rendering")
     finally:
         park_framebuffer()
         for resource in reversed(resources):
