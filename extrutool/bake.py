@@ -1,9 +1,10 @@
 """Bake: a shape image in, an extrusion map out (the paper's section 3).
 
-The distance is the exact Euclidean distance transform (scipy's, Maurer et al.), measured from
-texel centre to the nearest shape texel centre. The gradient comes from the *signed* field
-(outside distance minus inside distance), so it is a unit vector just inside the outline too,
-where a renderer reads it after refining a hit onto the wall.
+Three distance methods (:mod:`extrutool.distance`): ``exact`` (default for binary input),
+``4sed`` (the paper's Danielsson transform, for comparison) and ``subpixel`` (default when the
+input has anti-aliased grey edges). The gradient comes from the *signed* field (outside distance
+minus inside distance), so it is a unit vector just inside the outline too, where a renderer
+reads it after refining a hit onto the wall.
 """
 
 from __future__ import annotations
@@ -12,9 +13,11 @@ import os
 import warnings
 from pathlib import Path
 
+import cv2
 import numpy as np
-from scipy import ndimage
 
+from . import packing
+from .distance import METHODS, distances
 from .errors import InputError, UsageError
 from .extrusion_map import ExtrusionMap
 from .images import Image, read_image
@@ -25,11 +28,17 @@ DEFAULT_THRESHOLD = 0.5
 #: 64/255 = 0.25 texel, fine enough for safe marching while still leaping far.
 DEFAULT_MAX_DISTANCE = 64.0
 
-#: Standard deviation (texels) of the Gaussian applied to the signed field before its gradient.
-#: Central differences of the raw field follow the texel staircase (measured near the outline
-#: of a disk of radius 120 texels: 9.1 degrees mean error); sigma 1.5 gives 2.0 degrees mean
-#: there and 1.4 on a square rotated 27 degrees.
-GRADIENT_SIGMA = 1.5
+#: Standard deviation (texels) of the Gaussian applied to the signed field before its gradient,
+#: by method, chosen by angular error against analytic normals within 2 texels of the outline
+#: (disks, squares at 8 and 27 degrees; 512 texels; ``extrutool bench bake`` measures it).
+#: Pixel-centre distances follow the texel staircase: plain differences err 9-10 degrees on
+#: average there, sigma 1.5 brings that to 1-3.6 (99th percentile under 10). Sub-pixel
+#: distances are smooth already: sigma 0.75 gives 0.2-0.6 degrees mean, 2 at the 99th.
+GRADIENT_SIGMA = {"exact": 1.5, "4sed": 1.5, "subpixel": 0.75}
+
+#: Input counts as anti-aliased (and gets the sub-pixel method by default) when at least this
+#: share of the texels along its outline are grey (strictly between black and white).
+GREY_EDGE_SHARE = 0.25
 
 _REC709 = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -38,79 +47,88 @@ class ExtrutoolWarning(UserWarning):
     """Something works but is probably not what the user meant (e.g. a shape that fills the map)."""
 
 
-def shape_mask(pixels: np.ndarray, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
-    """The binary shape of an image: alpha when it varies, else luminance, above ``threshold``.
-
-    ``pixels`` is H x W or H x W x C (C = 1..4), floats in [0, 1]. White (or opaque) is shape.
-    """
+def shape_coverage(pixels: np.ndarray) -> np.ndarray:
+    """Grey-level coverage of the shape in [0, 1]: alpha when it varies, else luminance."""
     if pixels.ndim == 2:
         pixels = pixels[:, :, None]
     channels = pixels.shape[2]
     if channels in (2, 4):
         alpha = pixels[..., channels - 1]
         if float(alpha.min()) != float(alpha.max()):
-            return alpha > threshold
+            return np.clip(alpha, 0.0, 1.0).astype(np.float32)
     luminance = pixels[..., :3] @ _REC709 if channels >= 3 else pixels[..., 0]
-    return luminance > threshold
+    return np.clip(luminance, 0.0, 1.0).astype(np.float32)
 
 
-def _as_mask(shape: np.ndarray | Image | str | os.PathLike[str], threshold: float) -> tuple[np.ndarray, str | None]:
-    if isinstance(shape, (str, os.PathLike)):
-        return shape_mask(read_image(shape).pixels, threshold), str(Path(shape))
-    if isinstance(shape, Image):
-        return shape_mask(shape.pixels, threshold), None
-    array = np.asarray(shape)
-    if array.dtype == bool:
-        return array if array.ndim == 2 else shape_mask(array.astype(np.float32), threshold), None
-    return shape_mask(array.astype(np.float32), threshold), None
+def shape_mask(pixels: np.ndarray, threshold: float = DEFAULT_THRESHOLD) -> np.ndarray:
+    """The binary shape of an image: alpha when it varies, else luminance, above ``threshold``.
 
-
-def _unit(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    length = np.sqrt(np.sum(vectors * vectors, axis=-1))
-    return vectors / np.maximum(length, 1e-12)[..., None], length
-
-
-def _derivative(field: np.ndarray, axis: int) -> np.ndarray:
-    """Central differences (one-sided at the borders); zero along an axis one texel long."""
-    if field.shape[axis] < 2:
-        return np.zeros_like(field)
-    return np.gradient(field, axis=axis)
-
-
-def signed_gradient(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Outside distance (texels, 0 inside) and the unit gradient of the signed distance field.
-
-    The signed field is ``d_out - 1/2`` outside and ``-(d_in - 1/2)`` inside, which is
-    continuous across the outline; its central-difference gradient points away from the shape
-    on both sides. The field is smoothed first (:data:`GRADIENT_SIGMA`), the paper's "gradient
-    filter" against staircase aliasing. Where the gradient vanishes (a medial axis one texel wide, a symmetric
-    hair-thin line), the direction to the nearest feature texel is used instead.
+    ``pixels`` is H x W or H x W x C (C = 1..4), floats in [0, 1]. White (or opaque) is shape.
     """
-    height, width = mask.shape
-    outside, nearest_shape = ndimage.distance_transform_edt(~mask, return_indices=True)
-    if mask.all():
-        gradient = np.zeros((height, width, 2), np.float32)
-        gradient[..., 0] = 1.0  # no wall anywhere: any unit vector is valid, and none is read
-        return np.zeros((height, width), np.float32), gradient
-    inside, nearest_background = ndimage.distance_transform_edt(mask, return_indices=True)
-    signed = np.where(mask, 0.5 - inside, outside - 0.5)
-    smooth = ndimage.gaussian_filter(signed, GRADIENT_SIGMA, mode="nearest")
-    d_rows, d_cols = _derivative(smooth, 0), _derivative(smooth, 1)
-    gradient, length = _unit(np.stack([d_cols, d_rows], axis=-1))
+    return shape_coverage(pixels) > threshold
 
-    weak = length < 1e-3
-    if weak.any():
-        rows, cols = np.nonzero(weak)
-        inside_here = mask[rows, cols]
-        feature_rows = np.where(inside_here, nearest_background[0][rows, cols], nearest_shape[0][rows, cols])
-        feature_cols = np.where(inside_here, nearest_background[1][rows, cols], nearest_shape[1][rows, cols])
-        # Outside, the gradient points from the feature to the texel; inside, towards it.
-        sign = np.where(inside_here, -1.0, 1.0)
-        fallback = np.stack([(cols - feature_cols) * sign, (rows - feature_rows) * sign], axis=-1).astype(np.float64)
-        fallback, fallback_length = _unit(fallback)
-        fallback[fallback_length == 0] = (1.0, 0.0)
-        gradient[rows, cols] = fallback
-    return outside.astype(np.float32), gradient.astype(np.float32)
+
+def _coverage_of(shape: np.ndarray | Image | str | os.PathLike[str]) -> tuple[np.ndarray, str | None]:
+    if isinstance(shape, (str, os.PathLike)):
+        return shape_coverage(read_image(shape).pixels), str(Path(shape))
+    if isinstance(shape, Image):
+        return shape_coverage(shape.pixels), None
+    array = np.asarray(shape)
+    if array.dtype == bool and array.ndim == 2:
+        return array.astype(np.float32), None
+    return shape_coverage(array.astype(np.float32)), None
+
+
+def has_grey_edges(coverage: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether the outline is anti-aliased: grey texels along at least GREY_EDGE_SHARE of it."""
+    as_u8 = mask.astype(np.uint8)
+    kernel = np.ones((3, 3), np.uint8)
+    outline = cv2.dilate(as_u8, kernel) != cv2.erode(as_u8, kernel)
+    if not outline.any():
+        return False
+    grey = (coverage > 1.0 / 255.0) & (coverage < 254.0 / 255.0)
+    return float(np.count_nonzero(grey & outline)) >= GREY_EDGE_SHARE * float(np.count_nonzero(outline) / 2.0)
+
+
+def _coverage_about_half(coverage: np.ndarray, threshold: float) -> np.ndarray:
+    """Remap grey levels so that ``threshold`` becomes 0.5, where the sub-pixel outline lies."""
+    if threshold == 0.5:
+        return coverage
+    below = coverage / (2.0 * threshold) if threshold > 0 else np.ones_like(coverage)
+    above = 0.5 + (coverage - threshold) / (2.0 * (1.0 - threshold))
+    return np.where(coverage <= threshold, below, above).astype(np.float32)
+
+
+def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -> np.ndarray:
+    """Unit gradient (H x W x 2: d/du, d/dv) of a signed field, after a Gaussian of ``sigma``.
+
+    Central differences; where they vanish (a ridge one texel wide, such as a hair-thin line's
+    own texels) Scharr's wider stencil decides, and where even that is flat (no wall anywhere
+    near, so no renderer reads it) the vector is (1, 0).
+    """
+    field = np.ascontiguousarray(signed, np.float32)
+    border = cv2.BORDER_WRAP if periodic else cv2.BORDER_REPLICATE
+    smooth = cv2.GaussianBlur(field, (0, 0), sigma, borderType=border) if sigma > 0 else field
+    return packing.unit_gradient(smooth, field, periodic)
+
+
+def signed_field(outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, method: str) -> np.ndarray:
+    """Signed distance, negative inside, continuous across the outline.
+
+    Pixel-centre methods put the outline half a texel from either side's centres
+    (``d_out - 1/2`` outside, ``-(d_in - 1/2)`` inside); sub-pixel distances are measured to
+    the outline already.
+    """
+    return packing.signed_field(outside, inside, mask, 0.0 if method == "subpixel" else 0.5)
+
+
+def choose_method(method: str, coverage: np.ndarray, mask: np.ndarray) -> str:
+    """Resolve ``"auto"``: sub-pixel for anti-aliased input, exact otherwise."""
+    if method == "auto":
+        return "subpixel" if has_grey_edges(coverage, mask) else "exact"
+    if method not in METHODS:
+        raise UsageError(f"unknown distance method {method!r}; choose auto or one of {', '.join(METHODS)}")
+    return method
 
 
 def bake(
@@ -118,10 +136,14 @@ def bake(
     *,
     threshold: float = DEFAULT_THRESHOLD,
     max_distance: float = DEFAULT_MAX_DISTANCE,
+    method: str = "auto",
+    tileable: bool = False,
 ) -> ExtrusionMap:
     """Bake an extrusion map from a shape: an image path, an :class:`Image` or an array.
 
     Arrays may be boolean masks (used as they are) or grey/colour images in [0, 1].
+    ``method`` is ``"auto"`` (sub-pixel for anti-aliased input, else exact), ``"exact"``,
+    ``"4sed"`` or ``"subpixel"``; ``tileable`` makes distances periodic across the map's edges.
     An empty shape is an error; a shape that fills the whole map gives a valid map (the top face
     everywhere) and an :class:`ExtrutoolWarning`.
     """
@@ -129,21 +151,32 @@ def bake(
         raise UsageError(f"threshold must be in [0, 1), got {threshold}")
     if not (np.isfinite(max_distance) and max_distance > 0):
         raise UsageError(f"max distance must be a positive number of texels, got {max_distance}")
-    mask, origin = _as_mask(shape, threshold)
-    if mask.ndim != 2 or mask.size == 0:
+    coverage, origin = _coverage_of(shape)
+    if coverage.ndim != 2 or coverage.size == 0:
         raise InputError("shape image has no pixels", origin)
+    mask = coverage > threshold
     if not mask.any():
         raise InputError(f"shape is empty: no pixel is above the threshold {threshold}", origin)
+    chosen = choose_method(method, coverage, mask)
     if mask.all():
         warnings.warn(
             f"{origin or 'shape'}: every pixel is shape; the map renders as a flat top face",
             ExtrutoolWarning,
             stacklevel=2,
         )
-    distance, gradient = signed_gradient(mask)
+        flat = np.zeros((*mask.shape, 2), np.float32)
+        flat[..., 0] = 1.0
+        return ExtrusionMap(mask, np.zeros(mask.shape, np.float32), flat, float(max_distance), tileable, chosen)
+    grey = _coverage_about_half(coverage, threshold) if chosen == "subpixel" else coverage
+    measured = distances(grey, mask, chosen, tileable=tileable, max_distance=max_distance)
+    signed = signed_field(measured.outside, measured.inside, mask, chosen)
+    outside = np.minimum(measured.outside, np.float32(max_distance))
+    outside[mask] = 0.0
     return ExtrusionMap(
-        shape=mask.copy(),
-        distance=np.minimum(distance, np.float32(max_distance)),
-        gradient=gradient,
+        shape=mask,
+        distance=outside,
+        gradient=unit_gradient(signed, GRADIENT_SIGMA[chosen], periodic=tileable),
         max_distance=float(max_distance),
+        tileable=tileable,
+        distance_method=chosen,
     )

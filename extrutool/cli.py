@@ -17,6 +17,7 @@ from . import __version__
 from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD, ExtrutoolWarning
 from .camera import DEFAULT_FOV_DEG
 from .errors import ExtrutoolError, UsageError
+from .extrusion_map import DISTANCE_METHODS
 from .fileio import check_output_path
 from .material import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
@@ -100,7 +101,10 @@ def _run_bake(args: argparse.Namespace) -> None:
 
     output = check_output_path(args.output, args.shape)
     bits = bits_for_path(output, args.bits)
-    save_map(bake(args.shape, threshold=args.threshold, max_distance=args.max_distance), output, bits)
+    extrusion_map = bake(
+        args.shape, threshold=args.threshold, max_distance=args.max_distance, method=args.edt, tileable=args.tileable
+    )
+    save_map(extrusion_map, output, bits)
 
 
 def _run_apply(args: argparse.Namespace) -> None:
@@ -166,6 +170,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="distance in texels that the B channel's 1.0 stands for (default %(default)s)",
     )
     bake.add_argument("--bits", type=int, choices=(8, 16), help="PNG bits per channel (default 8)")
+    bake.add_argument(
+        "--edt",
+        choices=("auto", *DISTANCE_METHODS),
+        default="auto",
+        help="distance method: exact (default for binary input), subpixel (default for anti-aliased "
+        "grey edges), 4sed (the paper's Danielsson transform, for comparison)",
+    )
+    bake.add_argument("--tileable", action="store_true", help="periodic distances: the map tiles without a seam")
 
     apply = command("apply", "Apply an extrusion map to a mesh with UVs and write glTF 2.0 binary.", _run_apply)
     apply.add_argument("mesh", metavar="MESH", help="mesh with TEXCOORD_0: .glb, .gltf or .obj")

@@ -21,9 +21,16 @@ from .images import read_image, write_image
 #: Version of the metadata written into map files (``extrutool:version``).
 MAP_FORMAT_VERSION = 1
 
-#: How the B channel was computed. "exact": the exact Euclidean distance from a texel's centre
-#: to the nearest shape texel's centre (the paper's EDT, without 4SED's approximation).
-DISTANCE_METHODS = ("exact",)
+#: How the B channel was computed (see extrutool.distance): "exact", the exact Euclidean
+#: distance between texel centres; "4sed", the paper's Danielsson approximation of it;
+#: "subpixel", the distance to the anti-aliased outline itself.
+DISTANCE_METHODS = ("exact", "4sed", "subpixel")
+
+#: How much a stored distance may exceed the true one, in texels, by method: what the renderer
+#: subtracts on top of its geometric margin. 4SED overestimates by up to 0.34 texel on the
+#: bench shapes (Danielsson's (6, 0)-versus-(4, 4) configuration); sub-pixel distances are
+#: estimates whose worst overestimate on anti-aliased disks measures 0.18 texel.
+DISTANCE_SLACK = {"exact": 0.0, "4sed": 0.5, "subpixel": 0.25}
 
 #: Bit depths a map can be stored at, by file suffix.
 PNG_BITS = (8, 16)
@@ -77,27 +84,20 @@ class ExtrusionMap:
         """Pack into the paper's RGBA layout as uint8 (bits=8), uint16 (16) or float32 (32)."""
         if self.stored_rgba is not None and self.stored_rgba.dtype == _DTYPES.get(bits):
             return self.stored_rgba.copy()
-        normalised = np.clip(self.distance / np.float32(self.max_distance), 0.0, 1.0)
-        gradient = np.clip(self.gradient * 0.5 + 0.5, 0.0, 1.0)
         if bits == 32:
             rgba = np.empty((*self.shape.shape, 4), np.float32)
-            rgba[..., 0:2] = gradient
-            rgba[..., 2] = normalised
+            rgba[..., 0:2] = np.clip(self.gradient * 0.5 + 0.5, 0.0, 1.0)
+            rgba[..., 2] = np.clip(self.distance / np.float32(self.max_distance), 0.0, 1.0)
             rgba[..., 3] = self.shape
             return rgba
         if bits not in PNG_BITS:
             raise ValueError(f"bits must be 8, 16 or 32, got {bits}")
-        top = (1 << bits) - 1
-        dtype = np.uint8 if bits == 8 else np.uint16
-        rgba = np.empty((*self.shape.shape, 4), dtype)
-        rgba[..., 0:2] = np.rint(gradient * top)  # a direction: nearest is best
-        # Distances round *down*: a stored value never exceeds the true distance, so a march
-        # that trusts it cannot step through a wall. A map read from a file holds its levels
-        # as float64 multiples of maxDistance/top; the 1e-9-level tolerance absorbs their
-        # rounding so that writing such a map again gives back the same levels.
-        levels = np.clip(self.distance.astype(np.float64) * (top / float(self.max_distance)), 0, top)
-        rgba[..., 2] = np.floor(levels + 1e-9)
-        rgba[..., 3] = np.where(self.shape, top, 0)
+        from .packing import pack  # compiled; loaded only when a map is packed
+
+        rgba = np.empty((*self.shape.shape, 4), _DTYPES[bits])
+        # Distances round *down*: a stored value never exceeds the true distance, so a march that
+        # trusts it cannot step through a wall.
+        pack(self.distance, self.gradient, self.shape, float(self.max_distance), rgba)
         return rgba
 
 

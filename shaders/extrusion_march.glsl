@@ -10,7 +10,8 @@
 //   before the exit stops at once, which also settles vertical rays (|V_xy| = 0).
 // - Conservative steps: B holds the distance d_c between texel *centres*. A point x in a texel
 //   with centre c is at least d_c - |x - c| - sqrt(2)/2 from every shape texel's square (the
-//   shape as the nearest-sampled A channel draws it), so that is the step. A minimum step keeps
+//   shape as the nearest-sampled A channel draws it), so that is the step, less the slack of
+//   approximate bake methods (4SED, sub-pixel estimates). A minimum step keeps
 //   the march from stalling; what it may cross into a wall is found again by the bisection
 //   that refines every hit on the shape channel.
 // - A ray that runs out of steps is a hit only within ACCEPT_TEXELS of the shape.
@@ -20,6 +21,7 @@ uniform sampler2D u_map_nearest;  // the extrusion map, nearest filtering: shape
 uniform vec2 u_map_size;          // W, H in texels
 uniform float u_max_distance;     // texels that B = 1 stands for
 uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
+uniform float u_distance_slack;   // texels a stored distance may overestimate (by bake method)
 
 const float HALF_DIAGONAL = 0.70710678;
 const float MIN_STEP_TEXELS = 0.75;
@@ -80,7 +82,7 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         d = texel.b * u_max_distance;
         vec2 texel_position = p.xy * u_map_size;
         float off_centre = length(texel_position - (floor(texel_position) + 0.5));
-        float safe = d - off_centre - HALF_DIAGONAL;
+        float safe = d - off_centre - HALF_DIAGONAL - u_distance_slack;
         if (s >= s_end) {
             exhausted = false;  // left the volume
             break;

@@ -8,6 +8,7 @@ import moderngl
 import numpy as np
 
 from ..camera import Camera
+from ..extrusion_map import DISTANCE_SLACK
 from ..frames import uv_derivatives
 from ..gltf_io import Primitive, Scene
 from .context import RenderEnvironmentError, get_context, park_framebuffer
@@ -119,6 +120,7 @@ def _draw(
         _set(program, "u_max_distance", float(material.max_distance))
         _set(program, "u_depth", float(material.depth))
         _set(program, "u_max_steps", int(material.max_steps))
+        _set(program, "u_distance_slack", float(DISTANCE_SLACK[material.distance_method]))
         _set(program, "u_tiles", tuple(map(float, material.tiles)))
     if primitive.double_sided:
         ctx.disable(moderngl.CULL_FACE)

@@ -1,0 +1,94 @@
+"""Compiled inner loops of the bake: signed field, unit gradient and RGBA packing.
+
+Each is one pass over the map, parallel over rows (numba ``prange``), so a 1024 x 1024 bake
+spends its time in the distance transform rather than in numpy temporaries. Compiled code is
+cached on disk after the first run.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+
+@numba.njit(parallel=True, cache=True)
+def signed_field(
+    outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, shift: float
+) -> np.ndarray:  # pragma: no cover
+    """``outside - shift`` outside the shape, ``shift - inside`` inside it (float32)."""
+    height, width = outside.shape
+    out = np.empty((height, width), np.float32)
+    for y in numba.prange(height):
+        for x in range(width):
+            if mask[y, x]:
+                out[y, x] = shift - inside[y, x]
+            else:
+                out[y, x] = outside[y, x] - shift
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _at(field: np.ndarray, y: int, x: int, periodic: bool) -> float:  # pragma: no cover
+    height, width = field.shape
+    if periodic:
+        return field[y % height, x % width]
+    return field[min(max(y, 0), height - 1), min(max(x, 0), width - 1)]
+
+
+@numba.njit(parallel=True, cache=True)
+def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.ndarray:  # pragma: no cover
+    """Unit gradient (d/du, d/dv) of ``smooth`` by central differences.
+
+    Where it vanishes (a ridge one texel wide), Scharr's stencil on ``raw`` decides; where even
+    that is flat (no wall near, so nothing reads it), the vector is (1, 0). Borders replicate,
+    or wrap when ``periodic``.
+    """
+    height, width = smooth.shape
+    out = np.empty((height, width, 2), np.float32)
+    for row in numba.prange(height):
+        y = np.int64(row)  # prange indices may be unsigned; y - 1 must stay an integer
+        for x in range(width):
+            gx = 0.5 * (_at(smooth, y, x + 1, periodic) - _at(smooth, y, x - 1, periodic))
+            gy = 0.5 * (_at(smooth, y + 1, x, periodic) - _at(smooth, y - 1, x, periodic))
+            length = math.sqrt(gx * gx + gy * gy)
+            if length < 1e-3:
+                a = _at(raw, y - 1, x - 1, periodic)
+                b = _at(raw, y - 1, x, periodic)
+                c = _at(raw, y - 1, x + 1, periodic)
+                d = _at(raw, y, x - 1, periodic)
+                f = _at(raw, y, x + 1, periodic)
+                g = _at(raw, y + 1, x - 1, periodic)
+                h = _at(raw, y + 1, x, periodic)
+                i = _at(raw, y + 1, x + 1, periodic)
+                gx = 3.0 * (c - a + i - g) + 10.0 * (f - d)
+                gy = 3.0 * (g - a + i - c) + 10.0 * (h - b)
+                length = math.sqrt(gx * gx + gy * gy)
+                if length < 1e-6:
+                    gx, gy, length = 1.0, 0.0, 1.0
+            out[y, x, 0] = gx / length
+            out[y, x, 1] = gy / length
+    return out
+
+
+@numba.njit(parallel=True, cache=True)
+def pack(
+    distance: np.ndarray, gradient: np.ndarray, shape: np.ndarray, max_distance: float, out: np.ndarray
+) -> None:  # pragma: no cover
+    """Fill ``out`` (H x W x 4, uint8 or uint16) with the paper's layout.
+
+    R, G: the gradient remapped to [0, top], rounded to nearest. B: distance / max_distance
+    clamped to 1, rounded *down* (in float64, so never above the true value). A: the shape.
+    """
+    height, width = shape.shape
+    top = float(np.iinfo(out.dtype).max)
+    scale = top / max_distance
+    for y in numba.prange(height):
+        for x in range(width):
+            for k in range(2):
+                value = (float(gradient[y, x, k]) * 0.5 + 0.5) * top
+                out[y, x, k] = math.floor(min(max(value, 0.0), top) + 0.5)
+            level = float(distance[y, x]) * scale
+            out[y, x, 2] = math.floor(min(max(level, 0.0), top))
+            out[y, x, 3] = top if shape[y, x] else 0
