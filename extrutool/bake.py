@@ -9,6 +9,7 @@ reads it after refining a hit onto the wall.
 
 from __future__ import annotations
 
+import math
 import os
 import warnings
 from pathlib import Path
@@ -107,8 +108,14 @@ def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -
     near, so no renderer reads it) the vector is (1, 0).
     """
     field = np.ascontiguousarray(signed, np.float32)
-    border = cv2.BORDER_WRAP if periodic else cv2.BORDER_REPLICATE
-    smooth = cv2.GaussianBlur(field, (0, 0), sigma, borderType=border) if sigma > 0 else field
+    smooth = field
+    if sigma > 0:
+        if periodic:  # OpenCV's Gaussian cannot wrap: pad by wrapping, blur, crop
+            reach = math.ceil(4 * sigma)
+            padded = np.pad(field, reach, mode="wrap")
+            smooth = np.ascontiguousarray(cv2.GaussianBlur(padded, (0, 0), sigma)[reach:-reach, reach:-reach])
+        else:
+            smooth = cv2.GaussianBlur(field, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
     return packing.unit_gradient(smooth, field, periodic)
 
 

@@ -11,9 +11,11 @@
 // - Conservative steps: B holds the distance d_c between texel *centres*. A point x in a texel
 //   with centre c is at least d_c - |x - c| - sqrt(2)/2 from every shape texel's square (the
 //   shape as the nearest-sampled A channel draws it), so that is the step, less the slack of
-//   approximate bake methods (4SED, sub-pixel estimates). A minimum step keeps
-//   the march from stalling; what it may cross into a wall is found again by the bisection
-//   that refines every hit on the shape channel.
+//   approximate bake methods (4SED, sub-pixel estimates). Near a wall, where that bound is
+//   small, the ray still leaves its current texel, which was just sampled outside the shape:
+//   no step is shorter than the way out of it. So the march visits every texel the ray
+//   crosses there (it cannot clip past a corner), never stalls, and each hit is refined by
+//   bisection on the shape channel.
 // - A ray that runs out of steps is a hit only within ACCEPT_TEXELS of the shape.
 // Every loop has a compile-time bound; samples use explicit LOD (no derivatives in loops).
 
@@ -24,7 +26,6 @@ uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
 uniform float u_distance_slack;   // texels a stored distance may overestimate (by bake method)
 
 const float HALF_DIAGONAL = 0.70710678;
-const float MIN_STEP_TEXELS = 0.75;
 const float ACCEPT_TEXELS = 2.0;
 const int REFINE_STEPS = 10;
 const float HUGE = 1e30;
@@ -102,7 +103,9 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
             s = min(s_limit + nudge, s_end);  // this copy is empty along the ray: on to the next
             continue;
         }
-        s = min(s + max(safe, MIN_STEP_TEXELS) / speed, min(s_limit + nudge, s_end));
+        vec2 texel_lo = floor(texel_position);
+        float leave_texel = box_exit(texel_position, ray.xy * u_map_size, texel_lo, texel_lo + 1.0) + nudge;
+        s = min(s + max(safe / speed, leave_texel), min(s_limit + nudge, s_end));
     }
 
     if (!hit.found) {

@@ -208,3 +208,38 @@ def test_program_cache_compiles_each_key_once(gl):
     assert plain is not extruded
     assert cache.get(RenderFeatures(tiled=True)) is plain
     assert "u_map_nearest" in extruded and "u_map_nearest" not in plain  # the march is really gone
+
+
+@pytest.mark.parametrize("method", ["exact", "4sed", "subpixel"])
+def test_every_distance_method_renders_its_shape_exactly(gl, tmp_path, method):
+    from extrutool.bench import scenes
+
+    coverage = scenes.disks_scene(256).coverage
+    emap = extrutool.bake(coverage, method=method)
+    assert emap.distance_method == method
+    quad = _quad_with_uvs(UPRIGHT)
+    for theta, phi in ((0.0, 0.0), (50.0, 40.0), (75.0, 230.0)):
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _camera(theta, phi, 1.8))
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, (theta, phi)
+
+
+def test_tileable_map_tiles_without_a_seam(gl, tmp_path):
+    """Shapes cut by the map's edges continue in the next copy; periodic distances let the
+    march step across copies freely (no per-copy clamp is compiled in)."""
+    mask = np.zeros((64, 64), bool)
+    mask[20:44, 56:] = True
+    mask[20:44, :8] = True  # one block split by the wrap
+    mask[:6, 10:30] = True
+    mask[58:, 10:30] = True  # and one split top to bottom
+    emap = extrutool.bake(mask, tileable=True)
+    quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
+    from extrutool.gltf_io import Primitive
+    from extrutool.render.preview import features_for
+
+    material = extrutool.apply(quad, emap, depth=0.1, tiles=(4, 2)).material
+    assert not features_for(Primitive(quad, (1, 1, 1, 1), material, emap.to_rgba(8))).tiled
+    for eye in ((-1.8, 0.2, 1.6), (1.2, -1.5, 1.2)):
+        rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _look(eye), tiles=(4, 2), depth=0.1)
+        _assert_sane(rendered, footprint)
+        assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, eye

@@ -1,0 +1,1 @@
+"""Benchmarks (``extrutool bench ...``) and the analytic scenes they and the tests share."""
