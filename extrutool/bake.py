@@ -70,13 +70,14 @@ def shape_mask(pixels: np.ndarray, threshold: float = DEFAULT_THRESHOLD) -> np.n
 
 
 def _coverage_of(shape: np.ndarray | Image | str | os.PathLike[str]) -> tuple[np.ndarray, str | None]:
+    """Grey-level coverage (float32), or the boolean mask itself when given one."""
     if isinstance(shape, (str, os.PathLike)):
         return shape_coverage(read_image(shape).pixels), str(Path(shape))
     if isinstance(shape, Image):
         return shape_coverage(shape.pixels), None
     array = np.asarray(shape)
     if array.dtype == bool and array.ndim == 2:
-        return array.astype(np.float32), None
+        return array, None
     return shape_coverage(array.astype(np.float32)), None
 
 
@@ -161,10 +162,11 @@ def bake(
     coverage, origin = _coverage_of(shape)
     if coverage.ndim != 2 or coverage.size == 0:
         raise InputError("shape image has no pixels", origin)
-    mask = coverage > threshold
+    binary = coverage.dtype == bool
+    mask = coverage if binary else coverage > threshold
     if not mask.any():
         raise InputError(f"shape is empty: no pixel is above the threshold {threshold}", origin)
-    chosen = choose_method(method, coverage, mask)
+    chosen = choose_method("exact" if binary and method == "auto" else method, coverage, mask)
     if mask.all():
         warnings.warn(
             f"{origin or 'shape'}: every pixel is shape; the map renders as a flat top face",
@@ -174,11 +176,16 @@ def bake(
         flat = np.zeros((*mask.shape, 2), np.float32)
         flat[..., 0] = 1.0
         return ExtrusionMap(mask, np.zeros(mask.shape, np.float32), flat, float(max_distance), tileable, chosen)
-    grey = _coverage_about_half(coverage, threshold) if chosen == "subpixel" else coverage
+    if chosen != "subpixel":
+        grey = mask  # only the sub-pixel method reads grey levels
+    elif binary:
+        grey = mask.astype(np.float32)
+    else:
+        grey = _coverage_about_half(coverage, threshold)
     measured = distances(grey, mask, chosen, tileable=tileable, max_distance=max_distance)
     signed = signed_field(measured.outside, measured.inside, mask, chosen)
+    # Every method gives 0 on shape texels already (sub-pixel ones are clamped at the outline).
     outside = np.minimum(measured.outside, np.float32(max_distance))
-    outside[mask] = 0.0
     return ExtrusionMap(
         shape=mask,
         distance=outside,

@@ -136,6 +136,16 @@ def _run_preview(args: argparse.Namespace) -> None:
     write_image(pixels, output)
 
 
+def _run_bench(args: argparse.Namespace) -> None:
+    from .bench import bake_bench
+
+    folder = Path(args.out)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError("bench output must be a folder", folder)
+    report = bake_bench.run(folder, quick=args.quick, log=lambda line: print(line, file=sys.stderr))
+    print(f"wrote {report}")
+
+
 def _run_demo(args: argparse.Namespace) -> None:
     from .demo import run_demo
 
@@ -233,6 +243,15 @@ def build_parser() -> argparse.ArgumentParser:
         type=_direction,
         metavar="X,Y,Z",
         help="direction towards the light (default: over the viewer's left shoulder)",
+    )
+
+    bench = command("bench", "Measure what accuracy costs in time; write the reports to docs/.", _run_bench)
+    bench.add_argument(
+        "suite", choices=("bake",), help="bake: distance methods, stages, accuracy (the paper's Table 1)"
+    )
+    bench.add_argument("--quick", action="store_true", help="a small subset, for a quick look or a test")
+    bench.add_argument(
+        "--out", default="docs", metavar="DIR", help="folder for the report and plot (default %(default)s)"
     )
 
     demo = command("demo", "Run the whole pipeline on the built-in assets.", _run_demo)

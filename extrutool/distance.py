@@ -62,14 +62,14 @@ def _periodic(transform, image: np.ndarray, max_distance: float) -> Distances:
 
 
 def _exact(mask: np.ndarray) -> Distances:
-    background = np.ascontiguousarray(~mask, dtype=np.uint8)
-    outside = cv2.distanceTransform(background, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    shape_u8 = np.ascontiguousarray(mask).view(np.uint8)  # bool is one byte: a free view
+    outside = cv2.distanceTransform(shape_u8 ^ 1, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     if not mask.any() or mask.all():
         outside = np.zeros(mask.shape, np.float32) if mask.all() else np.full(mask.shape, _FAR)
     # The inside distance only feeds the gradient, which the renderer reads within a texel or two
     # of the outline; OpenCV's 5x5 chamfer is exact there to a few hundredths of a texel and four
     # times cheaper than a second exact transform.
-    inside = cv2.distanceTransform(np.ascontiguousarray(mask, dtype=np.uint8), cv2.DIST_L2, 5)
+    inside = cv2.distanceTransform(shape_u8, cv2.DIST_L2, 5)
     return Distances(outside.astype(np.float32, copy=False), inside.astype(np.float32, copy=False))
 
 

@@ -37,38 +37,54 @@ def _at(field: np.ndarray, y: int, x: int, periodic: bool) -> float:  # pragma: 
     return field[min(max(y, 0), height - 1), min(max(x, 0), width - 1)]
 
 
+@numba.njit(cache=True, inline="always")
+def _scharr(raw: np.ndarray, y: int, x: int, periodic: bool) -> tuple[float, float]:  # pragma: no cover
+    a = _at(raw, y - 1, x - 1, periodic)
+    b = _at(raw, y - 1, x, periodic)
+    c = _at(raw, y - 1, x + 1, periodic)
+    d = _at(raw, y, x - 1, periodic)
+    f = _at(raw, y, x + 1, periodic)
+    g = _at(raw, y + 1, x - 1, periodic)
+    h = _at(raw, y + 1, x, periodic)
+    i = _at(raw, y + 1, x + 1, periodic)
+    return 3.0 * (c - a + i - g) + 10.0 * (f - d), 3.0 * (g - a + i - c) + 10.0 * (h - b)
+
+
+@numba.njit(cache=True, inline="always")
+def _store(
+    out: np.ndarray, raw: np.ndarray, y: int, x: int, gx: float, gy: float, periodic: bool
+) -> None:  # pragma: no cover
+    length = math.sqrt(gx * gx + gy * gy)
+    if length < 1e-3:  # a ridge one texel wide: Scharr's wider stencil on the raw field decides
+        gx, gy = _scharr(raw, y, x, periodic)
+        length = math.sqrt(gx * gx + gy * gy)
+        if length < 1e-6:  # flat: no wall near, nothing reads it
+            gx, gy, length = 1.0, 0.0, 1.0
+    out[y, x, 0] = gx / length
+    out[y, x, 1] = gy / length
+
+
 @numba.njit(parallel=True, cache=True)
 def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.ndarray:  # pragma: no cover
     """Unit gradient (d/du, d/dv) of ``smooth`` by central differences.
 
     Where it vanishes (a ridge one texel wide), Scharr's stencil on ``raw`` decides; where even
     that is flat (no wall near, so nothing reads it), the vector is (1, 0). Borders replicate,
-    or wrap when ``periodic``.
+    or wrap when ``periodic``; interior texels take a fast path without index checks.
     """
     height, width = smooth.shape
     out = np.empty((height, width, 2), np.float32)
     for row in numba.prange(height):
         y = np.int64(row)  # prange indices may be unsigned; y - 1 must stay an integer
+        interior_row = 0 < y < height - 1
         for x in range(width):
-            gx = 0.5 * (_at(smooth, y, x + 1, periodic) - _at(smooth, y, x - 1, periodic))
-            gy = 0.5 * (_at(smooth, y + 1, x, periodic) - _at(smooth, y - 1, x, periodic))
-            length = math.sqrt(gx * gx + gy * gy)
-            if length < 1e-3:
-                a = _at(raw, y - 1, x - 1, periodic)
-                b = _at(raw, y - 1, x, periodic)
-                c = _at(raw, y - 1, x + 1, periodic)
-                d = _at(raw, y, x - 1, periodic)
-                f = _at(raw, y, x + 1, periodic)
-                g = _at(raw, y + 1, x - 1, periodic)
-                h = _at(raw, y + 1, x, periodic)
-                i = _at(raw, y + 1, x + 1, periodic)
-                gx = 3.0 * (c - a + i - g) + 10.0 * (f - d)
-                gy = 3.0 * (g - a + i - c) + 10.0 * (h - b)
-                length = math.sqrt(gx * gx + gy * gy)
-                if length < 1e-6:
-                    gx, gy, length = 1.0, 0.0, 1.0
-            out[y, x, 0] = gx / length
-            out[y, x, 1] = gy / length
+            if interior_row and 0 < x < width - 1:
+                gx = 0.5 * (smooth[y, x + 1] - smooth[y, x - 1])
+                gy = 0.5 * (smooth[y + 1, x] - smooth[y - 1, x])
+            else:
+                gx = 0.5 * (_at(smooth, y, x + 1, periodic) - _at(smooth, y, x - 1, periodic))
+                gy = 0.5 * (_at(smooth, y + 1, x, periodic) - _at(smooth, y - 1, x, periodic))
+            _store(out, raw, y, x, gx, gy, periodic)
     return out
 
 

@@ -215,3 +215,22 @@ def test_missing_egl_names_the_debian_packages(files, tmp_path, capfd, monkeypat
     assert status == 1 and len(err.strip().splitlines()) == 1
     assert "apt-get install libegl1 libgl1 libegl-mesa0 libgl1-mesa-dri" in err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("method", ["exact", "4sed", "subpixel"])
+def test_bake_methods_and_tileable_from_the_command_line(files, tmp_path, capfd, method):
+    output = tmp_path / f"{method}.png"
+    status, _, err = _run(["bake", str(files / "shape.png"), "-o", str(output), "--edt", method, "--tileable"], capfd)
+    assert status == 0, err
+    emap = extrutool.load_map(output)
+    assert emap.distance_method == method and emap.tileable
+
+
+def test_bench_bake_quick_writes_its_report(tmp_path, capfd):
+    status, _, err = _run(["bench", "bake", "--quick", "--out", str(tmp_path / "docs")], capfd)
+    assert status == 0, err
+    report = (tmp_path / "docs" / "bench-bake.md").read_text()
+    assert (tmp_path / "docs" / "bench-bake.png").stat().st_size > 1000
+    for expected in ("| shapes | 1024² | exact |", "| subpixel |", "paper total", "scipy EDT alone"):
+        assert expected in report
+    assert "bench bake: shapes 1024² subpixel" in err

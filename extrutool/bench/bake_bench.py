@@ -1,0 +1,335 @@
+"""``extrutool bench bake``: what each distance method costs and how accurate it is.
+
+Reproduces the paper's Table 1 configurations (text and shapes maps, 512^2 and 1024^2) plus
+2048^2 and 4096^2, timing each stage (distance, gradient, packing, file write) for every method
+beside scipy's exact transform run on the same image in the same process, and measures each
+method's distance error against the exact transform, its sub-pixel error against analytic
+anti-aliased disks, its gradient's angular error against analytic normals, and peak memory.
+Writes ``bench-bake.md`` and ``bench-bake.png`` into the output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from ..bake import GRADIENT_SIGMA, signed_field, unit_gradient
+from ..distance import distances
+from ..extrusion_map import DISTANCE_METHODS, ExtrusionMap, save_map
+from . import scenes
+
+#: The paper's Table 1 (seconds; Pentium IV 3 GHz, GeForce 7600GS): EDT, gradient, total.
+PAPER_TABLE_1 = {
+    ("text", 512): (0.094, 0.093, 0.187),
+    ("shapes", 512): (0.094, 0.109, 0.203),
+    ("text", 1024): (0.390, 0.438, 0.828),
+    ("shapes", 1024): (0.359, 0.454, 0.813),
+}
+MAX_DISTANCE = 64.0
+FULL_CONFIGS = [("text", 512), ("shapes", 512), ("text", 1024), ("shapes", 1024), ("shapes", 2048), ("shapes", 4096)]
+QUICK_CONFIGS = [("text", 512), ("shapes", 1024)]
+
+
+@dataclass
+class StageTimes:
+    scene: str
+    size: int
+    method: str
+    distance_ms: float
+    gradient_ms: float
+    packing_ms: float
+    write_ms: float
+    scipy_ms: float
+    max_error: float
+    mean_error: float
+
+    @property
+    def bake_ms(self) -> float:
+        """Distance + gradient + packing: the bake without the file write."""
+        return self.distance_ms + self.gradient_ms + self.packing_ms
+
+
+def _median_ms(run: Callable[[], object], repeats: int) -> tuple[float, object]:
+    samples, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = run()
+        samples.append((time.perf_counter() - start) * 1000.0)
+    return statistics.median(samples), result
+
+
+def _repeats(size: int, quick: bool) -> int:
+    if quick:
+        return 3
+    return {512: 9, 1024: 9, 2048: 5}.get(size, 3)
+
+
+def time_stages(scene: str, size: int, method: str, repeats: int, folder: Path) -> StageTimes:
+    mask = scenes.text_mask(size) if scene == "text" else scenes.shapes_mask(size)
+    coverage = mask.astype(np.float32)
+    distances(coverage[:128, :128], mask[:128, :128], method)  # compile and warm up
+    distance_ms, measured = _median_ms(lambda: distances(coverage, mask, method, max_distance=MAX_DISTANCE), repeats)
+
+    def gradient() -> np.ndarray:
+        return unit_gradient(signed_field(measured.outside, measured.inside, mask, method), GRADIENT_SIGMA[method])
+
+    gradient_ms, field = _median_ms(gradient, repeats)
+    clamped = np.minimum(measured.outside, np.float32(MAX_DISTANCE))
+    emap = ExtrusionMap(mask, clamped, field, MAX_DISTANCE, distance_method=method)
+    packing_ms, _ = _median_ms(lambda: emap.to_rgba(8), repeats)
+    path = folder / f"{scene}-{size}-{method}.png"
+    write_ms, _ = _median_ms(lambda: save_map(emap, path), max(1, repeats // 3))
+    scipy_ms, exact = _median_ms(lambda: ndimage.distance_transform_edt(~mask), max(1, repeats // 3))
+    error = measured.outside.astype(np.float64) - exact
+    background = ~mask
+    return StageTimes(
+        scene,
+        size,
+        method,
+        distance_ms,
+        gradient_ms,
+        packing_ms,
+        write_ms,
+        scipy_ms,
+        float(np.abs(error[background]).max()),
+        float(np.abs(error[background]).mean()),
+    )
+
+
+def subpixel_errors(size: int = 512) -> dict[str, dict[str, float]]:
+    """Distance error to the true outline of anti-aliased disks, texels with true d > 1."""
+    scene = scenes.disks_scene(size)
+    mask = scene.coverage > 0.5
+    measured = scene.signed_distance > 1.0
+    result = {}
+    for method in DISTANCE_METHODS:
+        image = scene.coverage if method == "subpixel" else mask.astype(np.float32)
+        error = (distances(image, mask, method).outside - scene.signed_distance)[measured]
+        result[method] = {
+            "mean": float(np.abs(error).mean()),
+            "max": float(np.abs(error).max()),
+            "bias": float(error.mean()),
+        }
+    return result
+
+
+def gradient_errors(size: int = 512) -> dict[str, dict[str, tuple[float, float]]]:
+    """Angular error (mean, 99th percentile; degrees) within 2 texels of the outline."""
+    cases = {
+        "disks": scenes.disks_scene(size),
+        "square 8°": scenes.square_scene(size, 8.0),
+        "square 27°": scenes.square_scene(size, 27.0),
+    }
+    result: dict[str, dict[str, tuple[float, float]]] = {}
+    for method in DISTANCE_METHODS:
+        for name, scene in cases.items():
+            mask = scene.coverage > 0.5
+            image = scene.coverage if method == "subpixel" else mask.astype(np.float32)
+            measured = distances(image, mask, method)
+            gradient = unit_gradient(
+                signed_field(measured.outside, measured.inside, mask, method), GRADIENT_SIGMA[method]
+            )
+            near = (np.abs(scene.signed_distance) < 2.0) & ~scene.ambiguous
+            error = scenes.angle_error_deg(gradient, scene.normal)[near]
+            result.setdefault(method, {})[name] = (float(error.mean()), float(np.percentile(error, 99)))
+    return result
+
+
+_MEMORY_PROBE = """
+import resource, sys, numpy as np
+from extrutool.bake import bake
+warm = np.zeros((64, 64), bool)
+warm[20:40, 20:40] = True
+bake(warm, method=sys.argv[2])  # compile before measuring
+def status(key):
+    with open("/proc/self/status") as lines:
+        return next(int(line.split()[1]) for line in lines if line.startswith(key + ":"))
+mask = np.load(sys.argv[1])
+with open("/proc/self/clear_refs", "w") as refs:
+    refs.write("5")  # reset the peak (VmHWM) to the current resident set
+resident = status("VmRSS")
+emap = bake(mask, method=sys.argv[2])
+rgba = emap.to_rgba(8)
+print((status("VmHWM") - resident) * 1024)
+"""
+
+
+def peak_memory_bytes(size: int, method: str) -> int:
+    """Peak resident memory a bake and pack adds over the loaded input, in a fresh process
+    (Linux: the kernel's high-water mark, reset once the input is loaded)."""
+    with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
+        mask_path = Path(scratch) / "mask.npy"
+        np.save(mask_path, scenes.shapes_mask(size))
+        result = subprocess.run(
+            [sys.executable, "-c", _MEMORY_PROBE, str(mask_path), method], capture_output=True, text=True, check=True
+        )
+    return int(result.stdout.strip().splitlines()[-1])
+
+
+def _plot(rows: list[StageTimes], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 4.5), dpi=110)
+    for method in DISTANCE_METHODS:
+        points = sorted({(r.size, r.bake_ms) for r in rows if r.method == method and r.scene == "shapes"})
+        axis.plot([p[0] ** 2 / 1e6 for p in points], [p[1] for p in points], marker="o", label=f"extrutool {method}")
+    scipy_points = sorted({(r.size, r.scipy_ms) for r in rows if r.method == "exact" and r.scene == "shapes"})
+    axis.plot(
+        [p[0] ** 2 / 1e6 for p in scipy_points],
+        [p[1] for p in scipy_points],
+        "k--",
+        marker="x",
+        label="scipy EDT alone",
+    )
+    paper = [
+        (size**2 / 1e6, total * 1000) for (scene, size), (_, _, total) in PAPER_TABLE_1.items() if scene == "shapes"
+    ]
+    axis.plot(*zip(*paper, strict=True), "r:", marker="s", label="paper Table 1 (Pentium IV)")
+    axis.set_xscale("log")
+    axis.set_yscale("log")
+    axis.set_xlabel("map size (megapixels)")
+    axis.set_ylabel("bake time, ms (distance + gradient + packing)")
+    axis.set_title("extrutool bake, shapes map, median of repeated runs")
+    axis.grid(True, which="both", alpha=0.3)
+    axis.legend(fontsize=8)
+    figure.tight_layout()
+    figure.savefig(path)
+    plt.close(figure)
+
+
+def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> str:
+    lines = [
+        "# Bake benchmark",
+        "",
+        "Written by `extrutool bench bake" + (" --quick" if quick else "") + "`; rerun it to refresh. "
+        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}; medians of repeated runs in one process (total {seconds:.0f} s).",
+        "",
+        "## Time per stage (ms)",
+        "",
+        "| map | size | method | distance | gradient | packing | **bake** | file write | scipy EDT alone "
+        "| bake / scipy | paper total | speed-up vs paper | max \\|err\\| vs exact | mean \\|err\\| |",
+        "| --- | --- | --- |" + " ---: |" * 11,
+    ]
+    for r in rows:
+        paper = PAPER_TABLE_1.get((r.scene, r.size))
+        paper_ms = f"{paper[2] * 1000:.0f}" if paper else "–"
+        speedup = f"{paper[2] * 1000 / r.bake_ms:.0f}x" if paper else "–"
+        lines.append(
+            f"| {r.scene} | {r.size}² | {r.method} | {r.distance_ms:.1f} | {r.gradient_ms:.1f} | {r.packing_ms:.1f} | "
+            f"**{r.bake_ms:.1f}** | {r.write_ms:.1f} | {r.scipy_ms:.1f} | {r.bake_ms / r.scipy_ms:.2f} | {paper_ms} | "
+            f"{speedup} | {r.max_error:.3f} | {r.mean_error:.4f} |"
+        )
+    lines += [
+        "",
+        "Errors are against scipy's exact transform (distance between texel centres), over background texels.",
+        "The sub-pixel method measures to the outline instead, so its error there is about half a texel by design;",
+        "its accuracy is the next table's.",
+        "",
+        "Time per megapixel (bake, shapes map): "
+        + ", ".join(
+            f"{r.method} {r.size}² {r.bake_ms / (r.size * r.size / 1e6):.1f} ms" for r in rows if r.scene == "shapes"
+        ),
+        "",
+        "## Distance to the true outline of anti-aliased disks (texels; texels with true d > 1)",
+        "",
+        "| method | mean \\|err\\| | max \\|err\\| | bias |",
+        "| --- | ---: | ---: | ---: |",
+    ]
+    for method, e in subpixel.items():
+        lines.append(f"| {method} | {e['mean']:.4f} | {e['max']:.3f} | {e['bias']:+.3f} |")
+    lines += [
+        "",
+        "## Gradient direction error near the outline (degrees: mean / 99th percentile, within 2 texels)",
+        "",
+        "| method (Gaussian sigma) | " + " | ".join(next(iter(gradients.values())).keys()) + " |",
+        "| --- |" + " ---: |" * len(next(iter(gradients.values()))),
+    ]
+    for method, cases in gradients.items():
+        lines.append(
+            f"| {method} ({GRADIENT_SIGMA[method]}) | "
+            + " | ".join(f"{m:.2f} / {p:.1f}" for m, p in cases.values())
+            + " |"
+        )
+    if memory:
+        lines += [
+            "",
+            "## Peak memory",
+            "",
+            "| size | method | peak growth | x float32 RGBA map |",
+            "| --- | --- | ---: | ---: |",
+        ]
+        for (size, method), grown in memory.items():
+            map_bytes = size * size * 16
+            lines.append(f"| {size}² | {method} | {grown / 2**20:.0f} MiB | {grown / map_bytes:.2f} |")
+    lines += [
+        "",
+        "The paper's Table 1 figures are quoted as published (Pentium IV 3 GHz); ratios to them compare",
+        "machines as much as methods. The ratio to scipy's transform, run on the same image in the same process,",
+        "is the like-for-like figure.",
+        "",
+        "![bake time against map size](bench-bake.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: Callable[[str], None] = print) -> Path:
+    """Run the bake benchmark and write its report and plot into ``out_dir``."""
+    started = time.perf_counter()
+    folder = Path(out_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    rows: list[StageTimes] = []
+    configs = QUICK_CONFIGS if quick else FULL_CONFIGS
+    with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
+        for scene, size in configs:
+            for method in DISTANCE_METHODS:
+                row = time_stages(scene, size, method, _repeats(size, quick), Path(scratch))
+                rows.append(row)
+                log(
+                    f"bench bake: {scene} {size}² {method}: bake {row.bake_ms:.1f} ms (scipy EDT {row.scipy_ms:.1f} ms)"
+                )
+    log("bench bake: accuracy on analytic shapes")
+    subpixel = subpixel_errors(256 if quick else 512)
+    gradients = gradient_errors(256 if quick else 512)
+    memory = {}
+    if not quick:
+        for method in DISTANCE_METHODS:
+            memory[(4096, method)] = peak_memory_bytes(4096, method)
+    report = folder / "bench-bake.md"
+    _plot(rows, folder / "bench-bake.png")
+    report.write_text(
+        _report(rows, subpixel, gradients, memory, quick, time.perf_counter() - started), encoding="utf-8"
+    )
+    (folder / "bench-bake.json").write_text(
+        json.dumps(
+            {
+                "rows": [r.__dict__ | {"bake_ms": r.bake_ms} for r in rows],
+                "subpixel": subpixel,
+                "gradient": gradients,
+                "memory": {f"{s}-{m}": v for (s, m), v in memory.items()},
+            },
+            indent=1,
+        ),
+        encoding="utf-8",
+    )
+    return report
+
+
+if __name__ == "__main__":
+    run(sys.argv[1] if len(sys.argv) > 1 else "docs", quick="--quick" in sys.argv)
