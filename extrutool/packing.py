@@ -64,7 +64,7 @@ def _store(
     out[y, x, 1] = gy / length
 
 
-@numba.njit(parallel=True, cache=True)
+@numba.njit(parallel=True, cache=True, fastmath=True)
 def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.ndarray:  # pragma: no cover
     """Unit gradient (d/du, d/dv) of ``smooth`` by central differences.
 
@@ -89,9 +89,7 @@ def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.nda
 
 
 @numba.njit(parallel=True, cache=True)
-def pack(
-    distance: np.ndarray, gradient: np.ndarray, shape: np.ndarray, max_distance: float, out: np.ndarray
-) -> None:  # pragma: no cover
+def pack(distance: np.ndarray, gradient: np.ndarray, shape: np.ndarray, max_distance: float, out: np.ndarray) -> None:  # pragma: no cover
     """Fill ``out`` (H x W x 4, uint8 or uint16) with the paper's layout.
 
     R, G: the gradient remapped to [0, top], rounded to nearest. B: distance / max_distance
@@ -99,12 +97,12 @@ def pack(
     """
     height, width = shape.shape
     top = float(np.iinfo(out.dtype).max)
+    half_top = np.float32(0.5 * top)
     scale = top / max_distance
     for y in numba.prange(height):
         for x in range(width):
-            for k in range(2):
-                value = (float(gradient[y, x, k]) * 0.5 + 0.5) * top
-                out[y, x, k] = math.floor(min(max(value, 0.0), top) + 0.5)
-            level = float(distance[y, x]) * scale
-            out[y, x, 2] = math.floor(min(max(level, 0.0), top))
+            # gx, gy are unit components: (g + 1) / 2 * top + 1/2 lies in [1/2, top + 1/2].
+            out[y, x, 0] = np.int64(gradient[y, x, 0] * half_top + half_top + np.float32(0.5))
+            out[y, x, 1] = np.int64(gradient[y, x, 1] * half_top + half_top + np.float32(0.5))
+            out[y, x, 2] = np.int64(min(float(distance[y, x]) * scale, top))  # truncation: floor
             out[y, x, 3] = top if shape[y, x] else 0
