@@ -120,14 +120,17 @@ def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -
     return packing.unit_gradient(smooth, field, periodic)
 
 
-def signed_field(outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, method: str) -> np.ndarray:
-    """Signed distance, negative inside, continuous across the outline.
+def signed_field(
+    outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, method: str, clamp: float = np.inf
+) -> tuple[np.ndarray, np.ndarray]:
+    """Signed distance (negative inside, continuous across the outline) and the outside distance
+    clamped to ``clamp``, computed in one pass.
 
     Pixel-centre methods put the outline half a texel from either side's centres
     (``d_out - 1/2`` outside, ``-(d_in - 1/2)`` inside); sub-pixel distances are measured to
     the outline already.
     """
-    return packing.signed_field(outside, inside, mask, 0.0 if method == "subpixel" else 0.5)
+    return packing.signed_field(outside, inside, mask, 0.0 if method == "subpixel" else 0.5, float(clamp))
 
 
 def choose_method(method: str, coverage: np.ndarray, mask: np.ndarray) -> str:
@@ -183,9 +186,8 @@ def bake(
     else:
         grey = _coverage_about_half(coverage, threshold)
     measured = distances(grey, mask, chosen, tileable=tileable, max_distance=max_distance)
-    signed = signed_field(measured.outside, measured.inside, mask, chosen)
     # Every method gives 0 on shape texels already (sub-pixel ones are clamped at the outline).
-    outside = np.minimum(measured.outside, np.float32(max_distance))
+    signed, outside = signed_field(measured.outside, measured.inside, mask, chosen, max_distance)
     return ExtrusionMap(
         shape=mask,
         distance=outside,

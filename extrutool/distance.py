@@ -29,6 +29,9 @@ import numpy as np
 from .extrusion_map import DISTANCE_METHODS as METHODS
 
 _FAR = np.float32(1e9)
+#: One worker thread: compiled kernels and OpenCV release the GIL, so the outside and inside
+#: transforms of a bake run side by side on a 2-core machine.
+_POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="extrutool-distance")
 
 
 @dataclass(frozen=True)
@@ -63,13 +66,14 @@ def _periodic(transform, image: np.ndarray, max_distance: float) -> Distances:
 
 def _exact(mask: np.ndarray) -> Distances:
     shape_u8 = np.ascontiguousarray(mask).view(np.uint8)  # bool is one byte: a free view
+    # The inside distance only feeds the gradient, which the renderer reads within a texel or two
+    # of the outline; OpenCV's 5x5 chamfer is within 0.1 texel of exact there and four times
+    # cheaper than a second exact transform. It runs beside the exact one (OpenCV frees the GIL).
+    inside_job = _POOL.submit(cv2.distanceTransform, shape_u8, cv2.DIST_L2, 5)
     outside = cv2.distanceTransform(shape_u8 ^ 1, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    inside = inside_job.result()
     if not mask.any() or mask.all():
         outside = np.zeros(mask.shape, np.float32) if mask.all() else np.full(mask.shape, _FAR)
-    # The inside distance only feeds the gradient, which the renderer reads within a texel or two
-    # of the outline; OpenCV's 5x5 chamfer is exact there to a few hundredths of a texel and four
-    # times cheaper than a second exact transform.
-    inside = cv2.distanceTransform(shape_u8, cv2.DIST_L2, 5)
     return Distances(outside.astype(np.float32, copy=False), inside.astype(np.float32, copy=False))
 
 
@@ -135,10 +139,9 @@ def _danielsson_4sed(seeds: np.ndarray) -> np.ndarray:  # pragma: no cover - com
 
 def _both(kernel, outside_input: np.ndarray, inside_input: np.ndarray) -> Distances:
     """Run a compiled (GIL-free) kernel on both fields at once, one per core."""
-    with ThreadPoolExecutor(max_workers=2) as pool:
-        outside = pool.submit(kernel, outside_input)
-        inside = kernel(inside_input)
-        return Distances(outside.result(), inside)
+    outside = _POOL.submit(kernel, outside_input)
+    inside = kernel(inside_input)
+    return Distances(outside.result(), inside)
 
 
 def _4sed(mask: np.ndarray) -> Distances:

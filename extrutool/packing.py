@@ -15,18 +15,23 @@ import numpy as np
 
 @numba.njit(parallel=True, cache=True)
 def signed_field(
-    outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, shift: float
-) -> np.ndarray:  # pragma: no cover
-    """``outside - shift`` outside the shape, ``shift - inside`` inside it (float32)."""
+    outside: np.ndarray, inside: np.ndarray, mask: np.ndarray, shift: float, clamp: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """``outside - shift`` outside the shape, ``shift - inside`` inside it (float32); and, in the
+    same pass, the outside distance clamped to ``clamp`` (what the map stores)."""
     height, width = outside.shape
-    out = np.empty((height, width), np.float32)
+    signed = np.empty((height, width), np.float32)
+    clamped = np.empty((height, width), np.float32)
+    limit = np.float32(clamp)
     for y in numba.prange(height):
         for x in range(width):
+            distance = outside[y, x]
             if mask[y, x]:
-                out[y, x] = shift - inside[y, x]
+                signed[y, x] = shift - inside[y, x]
             else:
-                out[y, x] = outside[y, x] - shift
-    return out
+                signed[y, x] = distance - shift
+            clamped[y, x] = min(distance, limit)
+    return signed, clamped
 
 
 @numba.njit(cache=True, inline="always")
@@ -89,7 +94,9 @@ def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.nda
 
 
 @numba.njit(parallel=True, cache=True)
-def pack(distance: np.ndarray, gradient: np.ndarray, shape: np.ndarray, max_distance: float, out: np.ndarray) -> None:  # pragma: no cover
+def pack(
+    distance: np.ndarray, gradient: np.ndarray, shape: np.ndarray, max_distance: float, out: np.ndarray
+) -> None:  # pragma: no cover
     """Fill ``out`` (H x W x 4, uint8 or uint16) with the paper's layout.
 
     R, G: the gradient remapped to [0, top], rounded to nearest. B: distance / max_distance

@@ -82,11 +82,11 @@ def time_stages(scene: str, size: int, method: str, repeats: int, folder: Path) 
     distances(coverage[:128, :128], mask[:128, :128], method)  # compile and warm up
     distance_ms, measured = _median_ms(lambda: distances(coverage, mask, method, max_distance=MAX_DISTANCE), repeats)
 
-    def gradient() -> np.ndarray:
-        return unit_gradient(signed_field(measured.outside, measured.inside, mask, method), GRADIENT_SIGMA[method])
+    def gradient() -> tuple[np.ndarray, np.ndarray]:
+        signed, clamped = signed_field(measured.outside, measured.inside, mask, method, MAX_DISTANCE)
+        return unit_gradient(signed, GRADIENT_SIGMA[method]), clamped
 
-    gradient_ms, field = _median_ms(gradient, repeats)
-    clamped = np.minimum(measured.outside, np.float32(MAX_DISTANCE))
+    gradient_ms, (field, clamped) = _median_ms(gradient, repeats)
     emap = ExtrusionMap(mask, clamped, field, MAX_DISTANCE, distance_method=method)
     packing_ms, _ = _median_ms(lambda: emap.to_rgba(8), repeats)
     path = folder / f"{scene}-{size}-{method}.png"
@@ -139,7 +139,7 @@ def gradient_errors(size: int = 512) -> dict[str, dict[str, tuple[float, float]]
             image = scene.coverage if method == "subpixel" else mask.astype(np.float32)
             measured = distances(image, mask, method)
             gradient = unit_gradient(
-                signed_field(measured.outside, measured.inside, mask, method), GRADIENT_SIGMA[method]
+                signed_field(measured.outside, measured.inside, mask, method)[0], GRADIENT_SIGMA[method]
             )
             near = (np.abs(scene.signed_distance) < 2.0) & ~scene.ambiguous
             error = scenes.angle_error_deg(gradient, scene.normal)[near]
