@@ -40,6 +40,8 @@ GRADIENT_SIGMA = {"exact": 1.5, "4sed": 1.5, "subpixel": 0.75}
 #: Input counts as anti-aliased (and gets the sub-pixel method by default) when at least this
 #: share of the texels along its outline are grey (strictly between black and white).
 GREY_EDGE_SHARE = 0.25
+#: Levels within this of black or white count as black or white when judging edges (noise, JPEG).
+GREY_TOLERANCE = 0.1
 
 _REC709 = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -81,22 +83,33 @@ def _coverage_of(shape: np.ndarray | Image | str | os.PathLike[str]) -> tuple[np
     return shape_coverage(array.astype(np.float32)), None
 
 
-def has_grey_edges(coverage: np.ndarray, mask: np.ndarray) -> bool:
-    """Whether the outline is anti-aliased: grey texels along at least GREY_EDGE_SHARE of it."""
-    as_u8 = mask.astype(np.uint8)
+def outline_band(mask: np.ndarray) -> np.ndarray:
+    """Texels within one texel (3 x 3) of the outline, on either side."""
+    as_u8 = np.ascontiguousarray(mask).view(np.uint8)
     kernel = np.ones((3, 3), np.uint8)
-    outline = cv2.dilate(as_u8, kernel) != cv2.erode(as_u8, kernel)
-    if not outline.any():
+    return cv2.dilate(as_u8, kernel) != cv2.erode(as_u8, kernel)
+
+
+def has_grey_edges(coverage: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether the outline is anti-aliased: along at least GREY_EDGE_SHARE of it, a grey texel
+    sits between near-black and near-white neighbours (so a grey or noisy *background* does not
+    count, only grey *edges*)."""
+    band = outline_band(mask)
+    if not band.any():
         return False
-    grey = (coverage > 1.0 / 255.0) & (coverage < 254.0 / 255.0)
-    return float(np.count_nonzero(grey & outline)) >= GREY_EDGE_SHARE * float(np.count_nonzero(outline) / 2.0)
+    kernel = np.ones((3, 3), np.uint8)
+    low = cv2.dilate((coverage <= GREY_TOLERANCE).view(np.uint8), kernel).astype(bool)
+    high = cv2.dilate((coverage >= 1.0 - GREY_TOLERANCE).view(np.uint8), kernel).astype(bool)
+    grey = (coverage > GREY_TOLERANCE) & (coverage < 1.0 - GREY_TOLERANCE)
+    edges = np.count_nonzero(grey & band & low & high)
+    return edges >= GREY_EDGE_SHARE * (np.count_nonzero(band) / 2.0)
 
 
 def _coverage_about_half(coverage: np.ndarray, threshold: float) -> np.ndarray:
     """Remap grey levels so that ``threshold`` becomes 0.5, where the sub-pixel outline lies."""
     if threshold == 0.5:
         return coverage
-    below = coverage / (2.0 * threshold) if threshold > 0 else np.ones_like(coverage)
+    below = coverage / (2.0 * threshold) if threshold > 0 else np.zeros_like(coverage)
     above = 0.5 + (coverage - threshold) / (2.0 * (1.0 - threshold))
     return np.where(coverage <= threshold, below, above).astype(np.float32)
 
@@ -111,12 +124,11 @@ def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -
     field = np.ascontiguousarray(signed, np.float32)
     smooth = field
     if sigma > 0:
-        if periodic:  # OpenCV's Gaussian cannot wrap: pad by wrapping, blur, crop
-            reach = math.ceil(4 * sigma)
-            padded = np.pad(field, reach, mode="wrap")
-            smooth = np.ascontiguousarray(cv2.GaussianBlur(padded, (0, 0), sigma)[reach:-reach, reach:-reach])
-        else:
-            smooth = cv2.GaussianBlur(field, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        # Blur a copy grown past the edges (wrapped, or continued linearly), then crop: OpenCV's
+        # own borders cannot wrap, and replicating flattens the slope at the image's edge.
+        reach = math.ceil(4 * sigma) + 1
+        grown = cv2.GaussianBlur(packing.padded(field, reach, periodic), (0, 0), sigma)
+        smooth = np.ascontiguousarray(grown[reach:-reach, reach:-reach])
     return packing.unit_gradient(smooth, field, periodic)
 
 
@@ -184,7 +196,9 @@ def bake(
     elif binary:
         grey = mask.astype(np.float32)
     else:
-        grey = _coverage_about_half(coverage, threshold)
+        # Grey levels place the outline only next to it: elsewhere (a grey or noisy background,
+        # JPEG ringing) they would seed phantom edges, so away from the outline the mask decides.
+        grey = np.where(outline_band(mask), _coverage_about_half(coverage, threshold), mask).astype(np.float32)
     measured = distances(grey, mask, chosen, tileable=tileable, max_distance=max_distance)
     # Every method gives 0 on shape texels already (sub-pixel ones are clamped at the outline).
     signed, outside = signed_field(measured.outside, measured.inside, mask, chosen, max_distance)

@@ -51,12 +51,14 @@ def _periodic(transform, image: np.ndarray, max_distance: float) -> Distances:
 
     A distance up to ``max_distance`` reaches at most that far, so wrapping by it (plus two
     texels for sub-pixel edges) is exact below the clamp; beyond it, values are clamped anyway.
-    Pads larger than the image repeat it several times (``np.pad`` wraps as often as needed).
     """
-    pad = math.ceil(max_distance) + 2
     height, width = image.shape
-    result = transform(_wrap(image, pad, pad))
-    crop = (slice(pad, pad + height), slice(pad, pad + width))
+    # The nearest copy of any texel lies within half a period along each axis, which caps the
+    # pad however large max_distance is.
+    reach = math.ceil(min(max_distance, 1e9)) + 2
+    pad_rows, pad_cols = min(reach, height // 2 + 2), min(reach, width // 2 + 2)
+    result = transform(_wrap(image, pad_rows, pad_cols))
+    crop = (slice(pad_rows, pad_rows + height), slice(pad_cols, pad_cols + width))
     return Distances(result.outside[crop].copy(), result.inside[crop].copy())
 
 

@@ -26,10 +26,12 @@ MAP_FORMAT_VERSION = 1
 #: "subpixel", the distance to the anti-aliased outline itself.
 DISTANCE_METHODS = ("exact", "4sed", "subpixel")
 
-#: How much a stored distance may exceed the true one, in texels, by method: what the renderer
-#: subtracts on top of its geometric margin. 4SED overestimates by up to 0.34 texel on the
-#: bench shapes (Danielsson's (6, 0)-versus-(4, 4) configuration); sub-pixel distances are
-#: estimates whose worst overestimate on anti-aliased disks measures 0.18 texel.
+#: How much a stored distance may exceed the distance the renderer's bound assumes (texel
+#: centre to the nearest shape texel's centre), in texels, by method: what the renderer
+#: subtracts on top of its geometric margin. 4SED's worst overestimate is 6 - 4 sqrt 2 = 0.343
+#: (Danielsson's (6, 0)-versus-(4, 4) configuration; no worse one found in 500k random and
+#: hill-climbed masks); sub-pixel distances exceed the centre distance by at most 0.16 texel
+#: (thin anti-aliased lines; tests/test_distance.py checks both).
 DISTANCE_SLACK = {"exact": 0.0, "4sed": 0.5, "subpixel": 0.25}
 
 #: Bit depths a map can be stored at, by file suffix.

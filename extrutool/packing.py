@@ -34,12 +34,58 @@ def signed_field(
     return signed, clamped
 
 
+@numba.njit(parallel=True, cache=True)
+def padded(field: np.ndarray, pad: int, periodic: bool) -> np.ndarray:  # pragma: no cover
+    """``field`` grown by ``pad`` texels on every side, for a blur that must see past the edge.
+
+    Periodic maps wrap round. Others continue *linearly* (odd reflection, 2 f(edge) - f(inside)):
+    a replicated or mirrored border would flatten the field there and tilt the gradient of the
+    outermost texels by tens of degrees.
+    """
+    height, width = field.shape
+    out = np.empty((height + 2 * pad, width + 2 * pad), np.float32)
+    for row in numba.prange(height + 2 * pad):
+        y = np.int64(row) - pad
+        for column in range(width + 2 * pad):
+            x = np.int64(column) - pad
+            if periodic:
+                out[row, column] = field[y % height, x % width]
+                continue
+            inner_y, inner_x = min(max(y, 0), height - 1), min(max(x, 0), width - 1)
+            mirror_y = min(max(2 * inner_y - y, 0), height - 1)
+            mirror_x = min(max(2 * inner_x - x, 0), width - 1)
+            value = field[inner_y, inner_x]
+            if y != inner_y:
+                value += field[inner_y, inner_x] - field[mirror_y, inner_x]
+            if x != inner_x:
+                value += field[inner_y, inner_x] - field[inner_y, mirror_x]
+            out[row, column] = value
+    return out
+
+
 @numba.njit(cache=True, inline="always")
 def _at(field: np.ndarray, y: int, x: int, periodic: bool) -> float:  # pragma: no cover
     height, width = field.shape
     if periodic:
         return field[y % height, x % width]
     return field[min(max(y, 0), height - 1), min(max(x, 0), width - 1)]
+
+
+@numba.njit(cache=True, inline="always")
+def _border_difference(field: np.ndarray, y: int, x: int, dy: int, dx: int) -> float:  # pragma: no cover
+    """Central difference, or a full one-sided one at the image's edge (half of it would halve
+    that component and tilt the direction)."""
+    height, width = field.shape
+    before_y, before_x, after_y, after_x = y - dy, x - dx, y + dy, x + dx
+    has_before = before_y >= 0 and before_x >= 0
+    has_after = after_y < height and after_x < width
+    if has_before and has_after:
+        return 0.5 * (field[after_y, after_x] - field[before_y, before_x])
+    if has_after:
+        return field[after_y, after_x] - field[y, x]
+    if has_before:
+        return field[y, x] - field[before_y, before_x]
+    return 0.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -86,9 +132,12 @@ def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.nda
             if interior_row and 0 < x < width - 1:
                 gx = 0.5 * (smooth[y, x + 1] - smooth[y, x - 1])
                 gy = 0.5 * (smooth[y + 1, x] - smooth[y - 1, x])
+            elif periodic:
+                gx = 0.5 * (_at(smooth, y, x + 1, True) - _at(smooth, y, x - 1, True))
+                gy = 0.5 * (_at(smooth, y + 1, x, True) - _at(smooth, y - 1, x, True))
             else:
-                gx = 0.5 * (_at(smooth, y, x + 1, periodic) - _at(smooth, y, x - 1, periodic))
-                gy = 0.5 * (_at(smooth, y + 1, x, periodic) - _at(smooth, y - 1, x, periodic))
+                gx = _border_difference(smooth, y, x, 0, 1)
+                gy = _border_difference(smooth, y, x, 1, 0)
             _store(out, raw, y, x, gx, gy, periodic)
     return out
 
@@ -108,8 +157,9 @@ def pack(
     scale = top / max_distance
     for y in numba.prange(height):
         for x in range(width):
-            # gx, gy are unit components: (g + 1) / 2 * top + 1/2 lies in [1/2, top + 1/2].
-            out[y, x, 0] = np.int64(gradient[y, x, 0] * half_top + half_top + np.float32(0.5))
-            out[y, x, 1] = np.int64(gradient[y, x, 1] * half_top + half_top + np.float32(0.5))
-            out[y, x, 2] = np.int64(min(float(distance[y, x]) * scale, top))  # truncation: floor
+            for k in range(2):
+                level = gradient[y, x, k] * half_top + half_top + np.float32(0.5)
+                out[y, x, k] = np.int64(min(max(level, np.float32(0.0)), np.float32(top)))
+            # Truncation of a non-negative value is floor: never above the true distance.
+            out[y, x, 2] = np.int64(min(max(float(distance[y, x]) * scale, 0.0), top))
             out[y, x, 3] = top if shape[y, x] else 0

@@ -151,3 +151,112 @@ def test_8192_square_map_is_finite_and_exact():
     sample = emap.gradient[::64, ::64]
     assert np.isfinite(sample).all()
     np.testing.assert_allclose(np.linalg.norm(sample, axis=-1), 1.0, atol=1e-5)
+
+
+def test_4sed_errors_on_sparse_masks_stay_within_the_slack():
+    """Sparse points are where Danielsson's 4SED goes wrong (its (6, 0) versus (4, 4) case)."""
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(300):
+        mask = rng.random((64, 64)) < 0.003
+        if not mask.any():
+            continue
+        error = distances(mask.astype(np.float32), mask, "4sed").outside - ndimage.distance_transform_edt(~mask)
+        assert error.min() >= -1e-4
+        worst = max(worst, float(error.max()))
+    assert 0.2 < worst <= DISTANCE_SLACK["4sed"]
+
+
+def _thin_antialiased_lines(size: int = 128) -> np.ndarray:
+    """Lines 0.4 to 1.6 texels wide at several angles, box-filtered (16 x 16 samples)."""
+    samples = 16
+    fine = (np.arange(size * samples) + 0.5) / samples
+    x, y = np.meshgrid(fine, fine)
+    inside = np.zeros(x.shape, bool)
+    for k, (angle, width) in enumerate([(3.0, 0.4), (21.0, 0.7), (44.0, 1.0), (67.0, 1.3), (88.0, 1.6)]):
+        a = np.radians(angle)
+        offset = size * (0.15 + 0.17 * k)
+        inside |= np.abs((x - offset) * np.sin(a) - (y - size / 2) * np.cos(a)) < width / 2
+    return inside.reshape(size, samples, size, samples).mean(axis=(1, 3)).astype(np.float32)
+
+
+@pytest.mark.parametrize("case", ["disks", "thin-lines"])
+def test_subpixel_never_exceeds_the_centre_distance_by_more_than_its_slack(case):
+    """The renderer's step bound assumes centre-to-centre distances; sub-pixel ones may exceed
+    them only by the slack it subtracts."""
+    coverage = scenes.disks_scene(256).coverage if case == "disks" else _thin_antialiased_lines()
+    mask = coverage > 0.5
+    subpixel = distances(coverage, mask, "subpixel").outside
+    assert (subpixel - ndimage.distance_transform_edt(~mask)).max() <= DISTANCE_SLACK["subpixel"]
+
+
+@pytest.mark.parametrize("method", ["exact", "4sed", "subpixel"])
+def test_tileable_antialiased_shape_across_the_wrap(method):
+    coverage = np.roll(scenes.disks_scene(128, count=3, seed=2).coverage, (50, 70), axis=(0, 1))
+    mask = coverage > 0.5
+    periodic = distances(coverage, mask, method, tileable=True, max_distance=64.0).outside
+    tiled = distances(np.tile(coverage, (3, 3)), np.tile(mask, (3, 3)), method).outside[128:256, 128:256]
+    assert np.abs(np.minimum(periodic, 64) - np.minimum(tiled, 64)).max() <= 1e-4
+
+
+def _disk_image(background: float, noise: float = 0.0) -> np.ndarray:
+    rows, cols = np.indices((96, 96)) + 0.5
+    image = np.where((rows - 48) ** 2 + (cols - 40) ** 2 < 20**2, 1.0, background).astype(np.float32)
+    return (
+        np.clip(image + np.random.default_rng(3).normal(0, noise, image.shape), 0, 1).astype(np.float32)
+        if noise
+        else image
+    )
+
+
+@pytest.mark.parametrize(("background", "noise"), [(0.3, 0.0), (0.0, 0.01)], ids=["grey-background", "noisy"])
+def test_grey_or_noisy_backgrounds_are_not_edges(background, noise):
+    image = _disk_image(background, noise)
+    auto = extrutool.bake(image)
+    assert auto.distance_method == "exact"
+    forced = extrutool.bake(image, method="subpixel")
+    exact = ndimage.distance_transform_edt(~(image > 0.5))
+    far = exact > 10
+    # It still leaps: within the half texel to the outline and the grey texels read as coverage.
+    assert np.abs(forced.distance[far] - np.minimum(exact[far], 64)).max() < 1.5
+
+
+def test_jpeg_of_a_binary_shape_keeps_its_distances(tmp_path):
+    from extrutool.images import write_image
+
+    mask = scenes.shapes_mask(256)
+    path = tmp_path / "shape.jpg"
+    write_image(np.where(mask, 255, 0).astype(np.uint8), path)
+    emap = extrutool.bake(path)
+    exact = ndimage.distance_transform_edt(~mask)
+    far = exact > 5
+    assert np.abs(emap.distance[far] - np.minimum(exact[far], 64)).mean() < 0.75
+
+
+def test_zero_threshold_with_subpixel_still_measures():
+    scene = scenes.disks_scene(128, count=3)
+    emap = extrutool.bake(scene.coverage, method="subpixel", threshold=0.0)
+    assert emap.distance.max() > 10
+
+
+@pytest.mark.parametrize("method", ["exact", "subpixel"])
+def test_gradient_at_the_image_border_is_not_tilted(method):
+    """An edge at 30 degrees running into the left border: the outermost column must point
+    along the edge's normal like the columns inside (a flattened border tilts it)."""
+    size, samples = 96, 8
+    normal = np.array([-0.5, np.sqrt(3) / 2])  # feet of perpendiculars from column 0 stay inside
+    fine = (np.arange(size * samples) + 0.5) / samples
+    x, y = np.meshgrid(fine, fine)
+    inside = (x * normal[0] + y * normal[1]) < 40.0
+    coverage = inside.reshape(size, samples, size, samples).mean(axis=(1, 3)).astype(np.float32)
+    emap = extrutool.bake(coverage, method=method)
+    centres = np.arange(size) + 0.5
+    cx, cy = np.meshgrid(centres, centres)
+    signed = cx * normal[0] + cy * normal[1] - 40.0
+    near = (signed > 0.5) & (signed < 3.0)  # outside, next to the wall, where walls are shaded
+    error = scenes.angle_error_deg(emap.gradient, np.broadcast_to(normal, emap.gradient.shape))
+    border, interior = error[:, 0][near[:, 0]], error[10:-10, 10:-10][near[10:-10, 10:-10]]
+    # Pixel-centre fields are staircases, which a linear continuation extends less faithfully
+    # than a smooth sub-pixel field; before continuing linearly both erred 16-19 degrees here.
+    allowance = 5.0 if method == "exact" else 1.0
+    assert border.size and border.max() <= interior.max() + allowance, (border.max(), interior.max())
