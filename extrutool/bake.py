@@ -122,14 +122,14 @@ def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -
     near, so no renderer reads it) the vector is (1, 0).
     """
     field = np.ascontiguousarray(signed, np.float32)
-    smooth = field
+    # Blur a copy grown past the edges (wrapped, or continued linearly): OpenCV's own borders
+    # cannot wrap, and replicating flattens the slope at the image's edge. The differences then
+    # read the grown copy, one texel past the edge included.
+    reach = math.ceil(4 * sigma) + 1 if sigma > 0 else 1
+    grown = packing.padded(field, reach, periodic)
     if sigma > 0:
-        # Blur a copy grown past the edges (wrapped, or continued linearly), then crop: OpenCV's
-        # own borders cannot wrap, and replicating flattens the slope at the image's edge.
-        reach = math.ceil(4 * sigma) + 1
-        grown = cv2.GaussianBlur(packing.padded(field, reach, periodic), (0, 0), sigma)
-        smooth = np.ascontiguousarray(grown[reach:-reach, reach:-reach])
-    return packing.unit_gradient(smooth, field, periodic)
+        grown = cv2.GaussianBlur(grown, (0, 0), sigma)
+    return packing.unit_gradient(grown, field, periodic, reach)
 
 
 def signed_field(

@@ -67,13 +67,18 @@ def shape_sheet() -> list[Polygon]:
     return [ring, letter_a, *bars, diagonal, block]
 
 
-def rasterize(polygons: list[Polygon], width: int, height: int) -> np.ndarray:
+def rasterize(
+    polygons: list[Polygon], width: int, height: int, window: tuple[int, int, int, int] | None = None
+) -> np.ndarray:
     """Exact point-in-polygon at texel centres (even-odd rule over all rings): H x W bool.
 
-    Texel (row i, column j) has its centre at u = (j + 0.5) / W, v = (i + 0.5) / H.
+    Texel (row i, column j) has its centre at u = (j + 0.5) / W, v = (i + 0.5) / H. With
+    ``window = (row0, row1, col0, col1)`` only that part of the raster is computed and returned.
     """
-    crossings = np.zeros((height, width + 1), np.int32)
-    rows_v = (np.arange(height) + 0.5) / height
+    row0, row1, col0, col1 = window or (0, height, 0, width)
+    columns = col1 - col0
+    crossings = np.zeros((row1 - row0, columns + 1), np.int32)
+    rows_v = (np.arange(row0, row1) + 0.5) / height
     for polygon in polygons:
         for ring in polygon:
             ring = np.asarray(ring, np.float64)
@@ -87,9 +92,9 @@ def rasterize(polygons: list[Polygon], width: int, height: int) -> np.ndarray:
                     continue
                 u_cross = u0 + (rows_v[rows] - v0) * (u1 - u0) / (v1 - v0)
                 # A texel centre right of the crossing is toggled: first column j with (j+0.5)/W > u.
-                first = np.clip(np.floor(u_cross * width - 0.5).astype(np.int64) + 1, 0, width)
+                first = np.clip(np.floor(u_cross * width - 0.5).astype(np.int64) + 1 - col0, 0, columns)
                 np.add.at(crossings, (rows, first), 1)
-    return (np.cumsum(crossings, axis=1)[:, :width] % 2).astype(bool)
+    return (np.cumsum(crossings, axis=1)[:, :columns] % 2).astype(bool)
 
 
 def shape_sheet_image(size: int = SHAPE_SHEET_SIZE) -> np.ndarray:

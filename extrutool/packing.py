@@ -34,6 +34,20 @@ def signed_field(
     return signed, clamped
 
 
+@numba.njit(cache=True, inline="always")
+def _continued(field: np.ndarray, y: int, x: int, periodic: bool) -> float:  # pragma: no cover
+    height, width = field.shape
+    if periodic:
+        return field[y % height, x % width]
+    inner_y, inner_x = min(max(y, 0), height - 1), min(max(x, 0), width - 1)
+    value = field[inner_y, inner_x]
+    if y != inner_y:
+        value += value - field[min(max(2 * inner_y - y, 0), height - 1), inner_x]
+    if x != inner_x:
+        value += field[inner_y, inner_x] - field[inner_y, min(max(2 * inner_x - x, 0), width - 1)]
+    return value
+
+
 @numba.njit(parallel=True, cache=True)
 def padded(field: np.ndarray, pad: int, periodic: bool) -> np.ndarray:  # pragma: no cover
     """``field`` grown by ``pad`` texels on every side, for a blur that must see past the edge.
@@ -46,20 +60,15 @@ def padded(field: np.ndarray, pad: int, periodic: bool) -> np.ndarray:  # pragma
     out = np.empty((height + 2 * pad, width + 2 * pad), np.float32)
     for row in numba.prange(height + 2 * pad):
         y = np.int64(row) - pad
-        for column in range(width + 2 * pad):
-            x = np.int64(column) - pad
-            if periodic:
-                out[row, column] = field[y % height, x % width]
-                continue
-            inner_y, inner_x = min(max(y, 0), height - 1), min(max(x, 0), width - 1)
-            mirror_y = min(max(2 * inner_y - y, 0), height - 1)
-            mirror_x = min(max(2 * inner_x - x, 0), width - 1)
-            value = field[inner_y, inner_x]
-            if y != inner_y:
-                value += field[inner_y, inner_x] - field[mirror_y, inner_x]
-            if x != inner_x:
-                value += field[inner_y, inner_x] - field[inner_y, mirror_x]
-            out[row, column] = value
+        if 0 <= y < height:
+            for x in range(width):
+                out[row, x + pad] = field[y, x]
+            for k in range(pad):
+                out[row, k] = _continued(field, y, k - pad, periodic)
+                out[row, width + pad + k] = _continued(field, y, width + k, periodic)
+        else:
+            for column in range(width + 2 * pad):
+                out[row, column] = _continued(field, y, np.int64(column) - pad, periodic)
     return out
 
 
@@ -69,23 +78,6 @@ def _at(field: np.ndarray, y: int, x: int, periodic: bool) -> float:  # pragma: 
     if periodic:
         return field[y % height, x % width]
     return field[min(max(y, 0), height - 1), min(max(x, 0), width - 1)]
-
-
-@numba.njit(cache=True, inline="always")
-def _border_difference(field: np.ndarray, y: int, x: int, dy: int, dx: int) -> float:  # pragma: no cover
-    """Central difference, or a full one-sided one at the image's edge (half of it would halve
-    that component and tilt the direction)."""
-    height, width = field.shape
-    before_y, before_x, after_y, after_x = y - dy, x - dx, y + dy, x + dx
-    has_before = before_y >= 0 and before_x >= 0
-    has_after = after_y < height and after_x < width
-    if has_before and has_after:
-        return 0.5 * (field[after_y, after_x] - field[before_y, before_x])
-    if has_after:
-        return field[after_y, after_x] - field[y, x]
-    if has_before:
-        return field[y, x] - field[before_y, before_x]
-    return 0.0
 
 
 @numba.njit(cache=True, inline="always")
@@ -116,28 +108,23 @@ def _store(
 
 
 @numba.njit(parallel=True, cache=True, fastmath=True)
-def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool) -> np.ndarray:  # pragma: no cover
-    """Unit gradient (d/du, d/dv) of ``smooth`` by central differences.
+def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool, offset: int) -> np.ndarray:  # pragma: no cover
+    """Unit gradient (d/du, d/dv) by central differences of ``smooth``, which is ``raw``'s blur
+    grown by ``offset`` >= 1 texels on every side (see :func:`padded`), so the image's own
+    border texels need no special case.
 
-    Where it vanishes (a ridge one texel wide), Scharr's stencil on ``raw`` decides; where even
-    that is flat (no wall near, so nothing reads it), the vector is (1, 0). Borders replicate,
-    or wrap when ``periodic``; interior texels take a fast path without index checks.
+    Where the differences vanish (a ridge one texel wide), Scharr's stencil on ``raw`` decides;
+    where even that is flat (no wall near, so nothing reads it), the vector is (1, 0).
     """
-    height, width = smooth.shape
+    height, width = raw.shape
     out = np.empty((height, width, 2), np.float32)
     for row in numba.prange(height):
         y = np.int64(row)  # prange indices may be unsigned; y - 1 must stay an integer
-        interior_row = 0 < y < height - 1
+        sy = y + offset
         for x in range(width):
-            if interior_row and 0 < x < width - 1:
-                gx = 0.5 * (smooth[y, x + 1] - smooth[y, x - 1])
-                gy = 0.5 * (smooth[y + 1, x] - smooth[y - 1, x])
-            elif periodic:
-                gx = 0.5 * (_at(smooth, y, x + 1, True) - _at(smooth, y, x - 1, True))
-                gy = 0.5 * (_at(smooth, y + 1, x, True) - _at(smooth, y - 1, x, True))
-            else:
-                gx = _border_difference(smooth, y, x, 0, 1)
-                gy = _border_difference(smooth, y, x, 1, 0)
+            sx = x + offset
+            gx = 0.5 * (smooth[sy, sx + 1] - smooth[sy, sx - 1])
+            gy = 0.5 * (smooth[sy + 1, sx] - smooth[sy - 1, sx])
             _store(out, raw, y, x, gx, gy, periodic)
     return out
 

@@ -76,9 +76,22 @@ def _repeats(size: int, quick: bool) -> int:
     return {512: 9, 1024: 9, 2048: 5}.get(size, 3)
 
 
+def scene_input(scene: str, size: int, method: str) -> tuple[np.ndarray, np.ndarray]:
+    """(coverage, mask) of a bench map. The sub-pixel method gets the anti-aliased coverage it
+    is for (box-filtered from a finer raster); the text map's block glyphs sit on whole texels,
+    so its coverage is binary either way."""
+    if scene == "text":
+        mask = scenes.text_mask(size)
+        return mask.astype(np.float32), mask
+    if method != "subpixel":
+        mask = scenes.shapes_mask(size)
+        return mask.astype(np.float32), mask
+    coverage = scenes.shapes_coverage(size, supersample=4 if size <= 1024 else 2)
+    return coverage, coverage > 0.5
+
+
 def time_stages(scene: str, size: int, method: str, repeats: int, folder: Path) -> StageTimes:
-    mask = scenes.text_mask(size) if scene == "text" else scenes.shapes_mask(size)
-    coverage = mask.astype(np.float32)
+    coverage, mask = scene_input(scene, size, method)
     distances(coverage[:128, :128], mask[:128, :128], method)  # compile and warm up
     distance_ms, measured = _median_ms(lambda: distances(coverage, mask, method, max_distance=MAX_DISTANCE), repeats)
 
@@ -212,6 +225,46 @@ def _plot(rows: list[StageTimes], path: Path) -> None:
     plt.close(figure)
 
 
+def _targets(rows: list[StageTimes], subpixel: dict, memory: dict) -> list[str]:
+    """The issue's targets, each with what this run measured."""
+    by = {(r.scene, r.size, r.method): r for r in rows}
+    lines = ["## Targets", "", "| target | measured | met |", "| --- | --- | --- |"]
+
+    def add(target: str, measured: str, met: bool) -> None:
+        lines.append(f"| {target} | {measured} | {'yes' if met else '**no**'} |")
+
+    for scene in ("text", "shapes"):
+        r = by.get((scene, 1024, "exact"))
+        if r is None:
+            continue
+        paper = PAPER_TABLE_1[(scene, 1024)][2] * 1000
+        add(f"1024² {scene} bake (exact) <= 25 ms median", f"{r.bake_ms:.1f} ms", r.bake_ms <= 25)
+        add(f"1024² {scene}: >= 30x the paper's {paper:.0f} ms", f"{paper / r.bake_ms:.1f}x", paper / r.bake_ms >= 30)
+        add(
+            f"1024² {scene}: <= 0.35x scipy's EDT alone",
+            f"{r.bake_ms / r.scipy_ms:.2f}x",
+            r.bake_ms / r.scipy_ms <= 0.35,
+        )
+    if all(("shapes", s, "exact") in by for s in (512, 1024, 2048, 4096)):
+        big = by[("shapes", 4096, "exact")]
+        add("4096² bake (exact) <= 0.5 s", f"{big.bake_ms / 1000:.2f} s", big.bake_ms <= 500)
+        per_mp = [by[("shapes", s, "exact")].bake_ms / (s * s / 1e6) for s in (512, 1024, 2048, 4096)]
+        spread = max(per_mp) / min(per_mp)
+        measured = " / ".join(f"{v:.1f}" for v in per_mp) + f" (spread {spread:.2f}x)"
+        add("time linear in pixels (exact, ms per megapixel at 512² / 1024² / 2048² / 4096²)", measured, spread <= 1.5)
+    sub_mean = subpixel["subpixel"]["mean"]
+    add("sub-pixel mean distance error <= 0.05 texel (AA disks)", f"{sub_mean:.4f}", sub_mean <= 0.05)
+    for size in sorted({r.size for r in rows}):
+        exact, sub = by.get(("shapes", size, "exact")), by.get(("shapes", size, "subpixel"))
+        if exact and sub:
+            ratio = sub.bake_ms / exact.bake_ms
+            add(f"{size}² shapes: sub-pixel (AA input) <= 3x exact's time", f"{ratio:.2f}x", ratio <= 3.0)
+    for (size, method), grown in memory.items():
+        ratio = grown / (size * size * 16)
+        add(f"{size}² {method}: peak memory <= 6x the float32 RGBA map", f"{ratio:.2f}x", ratio <= 6.0)
+    return [*lines, ""]
+
+
 def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> str:
     lines = [
         "# Bake benchmark",
@@ -220,6 +273,7 @@ def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> s
         f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python "
         f"{platform.python_version()}; medians of repeated runs in one process (total {seconds:.0f} s).",
         "",
+        *_targets(rows, subpixel, memory),
         "## Time per stage (ms)",
         "",
         "| map | size | method | distance | gradient | packing | **bake** | file write | scipy EDT alone "

@@ -53,6 +53,23 @@ def text_mask(size: int) -> np.ndarray:
 
 def shapes_mask(size: int, seed: int = 7) -> np.ndarray:
     """Random disks and rotated rectangles (the paper's "shapes" map), exact at texel centres."""
+    # Overlaps would cancel under the even-odd rule: rasterise one by one and unite.
+    mask = np.zeros((size, size), bool)
+    for polygon in _shape_polygons(seed):
+        low, high = polygon[0].min(axis=0), polygon[0].max(axis=0)
+        col0, row0 = np.clip(np.floor(low * size).astype(int) - 1, 0, size)
+        col1, row1 = np.clip(np.ceil(high * size).astype(int) + 1, 0, size)
+        mask[row0:row1, col0:col1] |= rasterize([polygon], size, size, (row0, row1, col0, col1))
+    return mask
+
+
+def shapes_coverage(size: int, seed: int = 7, supersample: int = 4) -> np.ndarray:
+    """The same shapes, anti-aliased: box-filtered from a ``supersample``-times finer raster."""
+    fine = shapes_mask(size * supersample, seed)
+    return fine.reshape(size, supersample, size, supersample).mean(axis=(1, 3), dtype=np.float32)
+
+
+def _shape_polygons(seed: int) -> list:
     rng = np.random.default_rng(seed)
     polygons = []
     for _ in range(24):
@@ -67,11 +84,7 @@ def shapes_mask(size: int, seed: int = 7) -> np.ndarray:
                 [[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]]
             )
             polygons.append([corners + np.array([cx, cy])])
-    # Overlaps would cancel under the even-odd rule: rasterise one by one and unite.
-    mask = np.zeros((size, size), bool)
-    for polygon in polygons:
-        mask |= rasterize([polygon], size, size)
-    return mask
+    return polygons
 
 
 @dataclass(frozen=True)
