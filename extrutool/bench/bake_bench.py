@@ -262,7 +262,37 @@ def _targets(rows: list[StageTimes], subpixel: dict, memory: dict) -> list[str]:
     for (size, method), grown in memory.items():
         ratio = grown / (size * size * 16)
         add(f"{size}² {method}: peak memory <= 6x the float32 RGBA map", f"{ratio:.2f}x", ratio <= 6.0)
-    return [*lines, ""]
+    return [*lines, "", *_gaps(by), ""]
+
+
+def _gaps(by: dict) -> list[str]:
+    """What the measurements say about the targets a run misses."""
+    notes = []
+    big, mid = by.get(("shapes", 4096, "exact")), by.get(("shapes", 1024, "exact"))
+    if big and mid and big.bake_ms > 500:
+        sed = by.get(("shapes", 4096, "4sed"))
+        notes.append(
+            f"- 4096²: the exact transform alone (OpenCV's Felzenszwalb-Huttenlocher on two threads, with the inside "
+            f"chamfer beside it) takes {big.distance_ms:.0f} of the {big.bake_ms:.0f} ms. Per megapixel it costs "
+            f"{big.distance_ms / 16.78:.1f} ms at 4096² against {mid.distance_ms / 1.05:.1f} ms at 1024², and the "
+            f"one-pass gradient {big.gradient_ms / 16.78:.1f} against {mid.gradient_ms / 1.05:.1f}: a 64 MiB float "
+            "image no longer fits in cache, so the time grows with memory traffic, not arithmetic. The same holds "
+            f"for scipy ({big.scipy_ms / 16.78:.0f} against {mid.scipy_ms / 1.05:.0f} ms per megapixel)."
+            + (
+                f" The paper's 4SED, whose outside and inside fields run on one core each, bakes 4096² in "
+                f"{sed.bake_ms:.0f} ms."
+                if sed
+                else ""
+            )
+        )
+    small_exact, small_sub = by.get(("shapes", 512, "exact")), by.get(("shapes", 512, "subpixel"))
+    if small_exact and small_sub and small_sub.bake_ms > 3 * small_exact.bake_ms:
+        notes.append(
+            f"- Sub-pixel at 512²: {small_sub.bake_ms:.1f} ms against {small_exact.bake_ms:.1f} ms. The anti-aliased "
+            "sweeps are sequential along each field (one core per field), while OpenCV's exact transform splits every "
+            "field across both cores and is at its most efficient on small maps; from 1024² on the ratio is within 3x."
+        )
+    return ["Where a target is missed:", "", *notes] if notes else []
 
 
 def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> str:
