@@ -12,9 +12,9 @@ The library API, in pipeline order::
 __version__ = "0.1.0"
 
 from .apply import apply
-from .bake import ExtrutoolWarning, bake, shape_mask
+from .bake import bake, shape_mask
 from .camera import Camera, frame_bounds
-from .errors import ExtrutoolError, InputError, UsageError
+from .errors import ExtrutoolError, ExtrutoolWarning, InputError, UsageError
 from .extrusion_map import ExtrusionMap, load_map, save_map
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene, save_asset
 from .material import ExtrusionMaterial

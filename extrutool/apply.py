@@ -5,12 +5,11 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 
+from .errors import UsageError
 from .extrusion_map import ExtrusionMap, load_map
 from .gltf_io import ExtrudedAsset
-from .material import DEFAULT_MAX_STEPS, ExtrusionMaterial
+from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, ExtrusionMaterial
 from .mesh import SurfaceMesh, load_mesh
-
-DEFAULT_BASE_COLOR = (0.8, 0.8, 0.8, 1.0)
 
 
 def apply(
@@ -29,6 +28,8 @@ def apply(
     UV square. Paths are loaded with :func:`~extrutool.mesh.load_mesh` and
     :func:`~extrutool.extrusion_map.load_map`.
     """
+    if len(base_color) != 4 or not all(0.0 <= float(c) <= 1.0 for c in base_color):
+        raise UsageError(f"base colour must be 4 components (RGBA) in [0, 1], got {tuple(base_color)}")
     meshes = _meshes(mesh)
     emap = extrusion_map if isinstance(extrusion_map, ExtrusionMap) else load_map(extrusion_map)
     material = ExtrusionMaterial(

@@ -17,13 +17,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from . import packing
+from . import kernels
 from .distance import METHODS, distances
-from .errors import InputError, UsageError
+from .errors import ExtrutoolWarning, InputError, UsageError
 from .extrusion_map import ExtrusionMap
 from .images import Image, read_image
 
-#: Texels at or above this luminance (or alpha) are shape.
+#: Texels above this luminance (or alpha) are shape.
 DEFAULT_THRESHOLD = 0.5
 #: Distances are clamped to this many texels before normalisation; at 8 bits one level is
 #: 64/255 = 0.25 texel, fine enough for safe marching while still leaping far.
@@ -44,10 +44,6 @@ GREY_EDGE_SHARE = 0.25
 GREY_TOLERANCE = 0.1
 
 _REC709 = np.array([0.2126, 0.7152, 0.0722], np.float32)
-
-
-class ExtrutoolWarning(UserWarning):
-    """Something works but is probably not what the user meant (e.g. a shape that fills the map)."""
 
 
 def shape_coverage(pixels: np.ndarray) -> np.ndarray:
@@ -126,10 +122,10 @@ def unit_gradient(signed: np.ndarray, sigma: float, *, periodic: bool = False) -
     # cannot wrap, and replicating flattens the slope at the image's edge. The differences then
     # read the grown copy, one texel past the edge included.
     reach = math.ceil(4 * sigma) + 1 if sigma > 0 else 1
-    grown = packing.padded(field, reach, periodic)
+    grown = kernels.padded(field, reach, periodic)
     if sigma > 0:
         grown = cv2.GaussianBlur(grown, (0, 0), sigma)
-    return packing.unit_gradient(grown, field, periodic, reach)
+    return kernels.unit_gradient(grown, field, periodic, reach)
 
 
 def signed_field(
@@ -142,7 +138,7 @@ def signed_field(
     (``d_out - 1/2`` outside, ``-(d_in - 1/2)`` inside); sub-pixel distances are measured to
     the outline already.
     """
-    return packing.signed_field(outside, inside, mask, 0.0 if method == "subpixel" else 0.5, float(clamp))
+    return kernels.signed_field(outside, inside, mask, 0.0 if method == "subpixel" else 0.5, float(clamp))
 
 
 def choose_method(method: str, coverage: np.ndarray, mask: np.ndarray) -> str:

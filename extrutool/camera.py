@@ -11,7 +11,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .errors import UsageError
+
 DEFAULT_FOV_DEG = 35.0
+DEFAULT_UP = (0.0, 1.0, 0.0)
 #: The direction the auto-framed camera looks from: 35 degrees round from +Z towards +X and
 #: 30 degrees up, a three-quarter view that shows front, side and top of a box.
 DEFAULT_VIEW_DIRECTION = (
@@ -27,7 +30,7 @@ class Camera:
 
     eye: tuple[float, float, float]
     target: tuple[float, float, float]
-    up: tuple[float, float, float] = (0.0, 1.0, 0.0)
+    up: tuple[float, float, float] = DEFAULT_UP
     fov_deg: float = DEFAULT_FOV_DEG
     near: float | None = None
     far: float | None = None
@@ -35,11 +38,13 @@ class Camera:
     def __post_init__(self) -> None:
         values = (*self.eye, *self.target, *self.up, self.fov_deg)
         if not all(math.isfinite(v) for v in values):
-            raise ValueError("camera values must be finite")
+            raise UsageError("camera values must be finite")
         if not 0.0 < self.fov_deg < 180.0:
-            raise ValueError(f"field of view must be between 0 and 180 degrees, got {self.fov_deg}")
+            raise UsageError(f"field of view must be between 0 and 180 degrees, got {self.fov_deg}")
         if np.linalg.norm(np.subtract(self.target, self.eye)) <= 0.0:
-            raise ValueError("camera eye and target must differ")
+            raise UsageError("camera eye and target must differ")
+        if np.linalg.norm(self.up) <= 0.0:
+            raise UsageError("camera up direction must not be zero")
 
     def view_matrix(self) -> np.ndarray:
         """World-to-eye 4x4 matrix (the camera looks down -Z)."""
@@ -97,7 +102,7 @@ def frame_bounds(
     *,
     eye: tuple[float, float, float] | None = None,
     target: tuple[float, float, float] | None = None,
-    up: tuple[float, float, float] = (0.0, 1.0, 0.0),
+    up: tuple[float, float, float] = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
 ) -> Camera:
     """A camera that shows the whole box ``bounds`` (2 x 3); given values are kept as they are.

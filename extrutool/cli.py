@@ -14,12 +14,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import __version__
-from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD, ExtrutoolWarning
-from .camera import DEFAULT_FOV_DEG
-from .errors import ExtrutoolError, UsageError
+from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD
+from .camera import DEFAULT_FOV_DEG, DEFAULT_UP
+from .errors import ExtrutoolError, ExtrutoolWarning, UsageError
 from .extrusion_map import DISTANCE_METHODS
 from .fileio import check_output_path
-from .material import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
+from .images import MAX_IMAGE_SIDE
+from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
 
 
@@ -27,7 +28,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse, but usage errors are one line and exit status 2."""
 
     def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+        self.exit(2, f"extrutool: error: {message} (see '{self.prog} --help')\n")
 
 
 def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
@@ -51,6 +52,13 @@ def _direction(text: str) -> tuple[float, float, float]:
     return values
 
 
+def _color(text: str) -> tuple[float, float, float]:
+    values = _floats(text, 3, "colour R,G,B")
+    if not all(0.0 <= v <= 1.0 for v in values):
+        raise argparse.ArgumentTypeError(f"invalid colour {text!r}: each component must be in [0, 1]")
+    return values  # type: ignore[return-value]
+
+
 def _tiles(text: str) -> tuple[float, float]:
     values = _floats(text, 2, "tiles U,V")
     if min(values) <= 0:
@@ -63,8 +71,8 @@ def _size(text: str) -> tuple[int, int]:
         width, height = (int(p) for p in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"invalid size {text!r}: expected WIDTHxHEIGHT, e.g. 512x512") from None
-    if not (1 <= width <= 16384 and 1 <= height <= 16384):
-        raise argparse.ArgumentTypeError(f"invalid size {text!r}: each side must be 1 to 16384 pixels")
+    if not (1 <= width <= MAX_IMAGE_SIDE and 1 <= height <= MAX_IMAGE_SIDE):
+        raise argparse.ArgumentTypeError(f"invalid size {text!r}: each side must be 1 to {MAX_IMAGE_SIDE} pixels")
     return width, height
 
 
@@ -126,6 +134,10 @@ def _run_preview(args: argparse.Namespace) -> None:
 
     output = check_output_path(args.output, args.asset)
     _require_suffix(output, (".png",))
+    if Path(args.asset).suffix.lower() not in (".glb", ".gltf"):
+        raise UsageError(
+            "preview renders glTF: give a .glb or .gltf file (make one with 'extrutool apply')", args.asset
+        )
     if args.eye is not None and args.target is not None and args.eye == args.target:
         raise UsageError("camera eye and target must differ")
     if not args.fov < 180.0:
@@ -211,7 +223,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="march step budget (default %(default)s)",
     )
     apply.add_argument(
-        "--color", type=_vector, default=(0.8, 0.8, 0.8), metavar="R,G,B", help="base colour (default 0.8,0.8,0.8)"
+        "--color",
+        type=_color,
+        default=DEFAULT_BASE_COLOR[:3],
+        metavar="R,G,B",
+        help=f"base colour, components in [0, 1] (default {','.join(f'{c:g}' for c in DEFAULT_BASE_COLOR[:3])})",
     )
 
     preview = command("preview", "Render a glTF asset headless (EGL) to an RGBA PNG.", _run_preview)
@@ -229,7 +245,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--target", type=_vector, metavar="X,Y,Z", help="point looked at (default: the asset's centre)"
     )
     preview.add_argument(
-        "--up", type=_direction, default=(0.0, 1.0, 0.0), metavar="X,Y,Z", help="up direction (default 0,1,0)"
+        "--up", type=_direction, default=DEFAULT_UP, metavar="X,Y,Z", help="up direction (default 0,1,0)"
     )
     preview.add_argument(
         "--fov",

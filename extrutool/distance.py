@@ -28,7 +28,6 @@ import numpy as np
 
 from .extrusion_map import DISTANCE_METHODS as METHODS
 
-_FAR = np.float32(1e9)
 #: One worker thread: compiled kernels and OpenCV release the GIL, so the outside and inside
 #: transforms of a bake run side by side on a 2-core machine.
 _POOL = ThreadPoolExecutor(max_workers=1, thread_name_prefix="extrutool-distance")
@@ -74,8 +73,6 @@ def _exact(mask: np.ndarray) -> Distances:
     inside_job = _POOL.submit(cv2.distanceTransform, shape_u8, cv2.DIST_L2, 5)
     outside = cv2.distanceTransform(shape_u8 ^ 1, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     inside = inside_job.result()
-    if not mask.any() or mask.all():
-        outside = np.zeros(mask.shape, np.float32) if mask.all() else np.full(mask.shape, _FAR)
     return Distances(outside.astype(np.float32, copy=False), inside.astype(np.float32, copy=False))
 
 
@@ -293,6 +290,8 @@ def distances(
     ``mask`` is the binary shape; ``coverage`` its grey-level coverage in [0, 1] (the same mask
     as floats for binary input), which only the sub-pixel method reads.
     """
+    if not mask.any():
+        raise ValueError("the shape is empty: there is nothing to measure distances to")
     if method == "exact":
         transform, image = _exact, mask
     elif method == "4sed":

@@ -33,3 +33,7 @@ class UsageError(ExtrutoolError):
     """A flag or path given on the command line is invalid (exit status 2)."""
 
     exit_status = 2
+
+
+class ExtrutoolWarning(UserWarning):
+    """Something works but is probably not what the user meant (e.g. a shape that fills the map)."""

@@ -56,7 +56,7 @@ class ExtrusionMap:
     distance_method: str = "exact"
     #: The exact pixels this map was read from, if any: writing it again at the same bit depth
     #: gives back those levels instead of re-quantising decoded floats.
-    stored_rgba: np.ndarray | None = field(default=None, compare=False, repr=False)
+    stored_rgba: np.ndarray | None = field(default=None, init=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.shape.ndim != 2 or self.distance.shape != self.shape.shape:
@@ -94,7 +94,7 @@ class ExtrusionMap:
             return rgba
         if bits not in PNG_BITS:
             raise ValueError(f"bits must be 8, 16 or 32, got {bits}")
-        from .packing import pack  # compiled; loaded only when a map is packed
+        from .kernels import pack  # compiled; loaded only when a map is packed
 
         rgba = np.empty((*self.shape.shape, 4), _DTYPES[bits])
         # Distances round *down*: a stored value never exceeds the true distance, so a march that
@@ -122,15 +122,17 @@ def map_from_rgba(
     gradient = rgba[..., 0:2].astype(np.float32) * 2.0 - 1.0
     length = np.linalg.norm(gradient, axis=-1, keepdims=True)
     gradient = np.where(length > 1e-6, gradient / np.maximum(length, 1e-6), np.float32([1.0, 0.0]))
-    return ExtrusionMap(
+    extrusion_map = ExtrusionMap(
         shape=rgba[..., 3] >= 0.5,
         distance=_stored_fraction(rgba[..., 2], bits) * max_distance,
         gradient=gradient.astype(np.float32),
         max_distance=max_distance,
         tileable=metadata.get("extrutool:tileable", "false").lower() == "true",
         distance_method=method,
-        stored_rgba=_stored_pixels(rgba, bits),
     )
+    # Not an init field, so dataclasses.replace() (new parameters, new pixels) drops it.
+    object.__setattr__(extrusion_map, "stored_rgba", _stored_pixels(rgba, bits))
+    return extrusion_map
 
 
 def _stored_pixels(rgba: np.ndarray, bits: int) -> np.ndarray:

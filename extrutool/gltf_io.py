@@ -24,7 +24,7 @@ from .errors import InputError
 from .extrusion_map import ExtrusionMap
 from .fileio import readable_file, write_bytes_atomic
 from .images import decode_image_bytes, encode_image
-from .material import EXTRAS_KEY, ExtrusionMaterial, material_from_extras
+from .material import DEFAULT_BASE_COLOR, EXTRAS_KEY, ExtrusionMaterial, material_from_extras
 from .mesh import SurfaceMesh, surface_mesh
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -43,7 +43,7 @@ class ExtrudedAsset:
     meshes: tuple[SurfaceMesh, ...]
     extrusion_map: ExtrusionMap
     material: ExtrusionMaterial
-    base_color: tuple[float, float, float, float] = (0.8, 0.8, 0.8, 1.0)
+    base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR
     name: str = "extrusion"
 
 
@@ -387,7 +387,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     def resolve_material(index: int | None) -> tuple:
         if index not in materials:
             if index is None:
-                materials[index] = ((0.8, 0.8, 0.8, 1.0), None, None, False)
+                materials[index] = (DEFAULT_BASE_COLOR, None, None, False)
             else:
                 material = reader.item(gltf.materials, index, "material")
                 pbr = material.pbrMetallicRoughness

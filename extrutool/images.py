@@ -8,6 +8,7 @@ would destroy R, G and B wherever A is 0, so every read and write here says othe
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import sys
 import tempfile
@@ -21,9 +22,10 @@ import OpenImageIO as oiio
 from .errors import InputError
 from .fileio import atomic_output, readable_file
 
-#: Largest image accepted for reading, in pixels (width x height); a guard against files whose
-#: header declares a size that would exhaust memory when decoded.
-MAX_IMAGE_PIXELS = 16384 * 16384
+#: Largest side of an image read or rendered, and largest pixel count read: a guard against files
+#: whose header declares a size that would exhaust memory when decoded.
+MAX_IMAGE_SIDE = 16384
+MAX_IMAGE_PIXELS = MAX_IMAGE_SIDE * MAX_IMAGE_SIDE
 
 
 @dataclass(frozen=True)
@@ -124,12 +126,10 @@ def encode_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dic
         spec.attribute(key, str(value))
     image_output = oiio.ImageOutput.create(str(path))
     if image_output is None:
-        raise OSError(f"{path}: no image writer for this file type ({oiio.geterror().strip()})")
+        raise OSError(errno.EIO, f"no image writer for this file type ({oiio.geterror().strip()})", str(path))
     try:
-        if not image_output.open(str(path), spec):
-            raise OSError(f"{path}: {image_output.geterror() or oiio.geterror()}")
-        if not image_output.write_image(np.ascontiguousarray(pixels)):
-            raise OSError(f"{path}: {image_output.geterror() or oiio.geterror()}")
+        if not image_output.open(str(path), spec) or not image_output.write_image(np.ascontiguousarray(pixels)):
+            raise OSError(errno.EIO, image_output.geterror() or oiio.geterror() or "write failed", str(path))
     finally:
         image_output.close()
 
@@ -143,8 +143,6 @@ def write_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dict
 
 def decode_image_bytes(data: bytes, suffix: str, origin: str | os.PathLike[str]) -> Image:
     """Decode an image held in memory (a glTF buffer view); ``origin`` names it in errors."""
-    import tempfile
-
     with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
         tmp = Path(folder) / f"embedded{suffix}"
         tmp.write_bytes(data)

@@ -23,6 +23,8 @@ SCHEMA_VERSION = 1
 DEFAULT_MAX_STEPS = 64
 #: Compile-time bound of the march loop in the shader: no budget can exceed it.
 MAX_STEPS_LIMIT = 256
+#: Base colour (linear RGBA) of an extrusion material, and of primitives without a material.
+DEFAULT_BASE_COLOR = (0.8, 0.8, 0.8, 1.0)
 
 
 @dataclass(frozen=True)
@@ -106,7 +108,7 @@ def material_from_extras(
                 f"schema version {version} is newer than this extrutool reads ({SCHEMA_VERSION}); upgrade extrutool"
             )
         raise fail(f"unsupported schema version {version!r} (this extrutool reads {SCHEMA_VERSION})")
-    required = ("extrusionMap", "depth", "maxDistance", "mapSize", "tiles", "tileable", "maxSteps")
+    required = ("extrusionMap", "depth", "maxDistance", "mapSize", "distanceMethod", "tiles", "tileable", "maxSteps")
     missing = [key for key in required if key not in data]
     if missing:
         raise fail(f"missing field(s) {', '.join(missing)}")
@@ -136,7 +138,7 @@ def material_from_extras(
             tiles=(float(tiles[0]), float(tiles[1])),
             tileable=data["tileable"],
             max_steps=int(data["maxSteps"]),
-            distance_method=str(data.get("distanceMethod", "exact")),
+            distance_method=str(data["distanceMethod"]),
             tex_coord=int(tex_coord),
         )
     except UsageError as error:

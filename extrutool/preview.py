@@ -12,8 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import DEFAULT_FOV_DEG, Camera, frame_bounds
+from .camera import DEFAULT_FOV_DEG, DEFAULT_UP, Camera, frame_bounds
+from .errors import UsageError
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene
+from .images import MAX_IMAGE_SIDE
 
 DEFAULT_SIZE = (512, 512)
 
@@ -47,7 +49,7 @@ def resolve_camera(
     camera: Camera | None = None,
     eye: Vector | None = None,
     target: Vector | None = None,
-    up: Vector = (0.0, 1.0, 0.0),
+    up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
 ) -> Camera:
     """The camera a preview uses: ``camera`` as given, or one framing the scene around the values given."""
@@ -63,7 +65,7 @@ def preview(
     camera: Camera | None = None,
     eye: Vector | None = None,
     target: Vector | None = None,
-    up: Vector = (0.0, 1.0, 0.0),
+    up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
     light: Vector | None = None,
 ) -> np.ndarray:
@@ -72,11 +74,11 @@ def preview(
     Returns an H x W x 4 uint8 array, row 0 at the top, alpha 0 wherever nothing was hit.
     Without a camera the asset frames itself; ``light`` points towards the light (world).
     """
-    from .render.preview import RenderSettings, render  # GL only when rendering
+    from .render.renderer import RenderSettings, render  # GL only when rendering
 
     width, height = int(size[0]), int(size[1])
-    if not (1 <= width <= 16384 and 1 <= height <= 16384):
-        raise ValueError(f"image size must be between 1x1 and 16384x16384, got {width}x{height}")
+    if not (1 <= width <= MAX_IMAGE_SIDE and 1 <= height <= MAX_IMAGE_SIDE):
+        raise UsageError(f"image size must be between 1x1 and {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}, got {width}x{height}")
     scene = as_scene(asset)
     chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
     settings = RenderSettings((width, height), chosen, light if light is not None else default_light(chosen))

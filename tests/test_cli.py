@@ -130,7 +130,7 @@ BAD = [
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.gltf --depth 0.1", 2, "must be a .glb file"),
     ("preview {f}/missing.glb -o {o}.png", 1, "missing.glb: no such file"),
     ("preview {f}/junk.glb -o {o}.png", 1, "junk.glb: not a valid glTF file"),
-    ("preview {f}/quad.obj -o {o}.png", 1, "quad.obj: not a valid glTF file"),
+    ("preview {f}/quad.obj -o {o}.png", 2, "quad.obj: preview renders glTF: give a .glb or .gltf file"),
     ("preview {f}/quad.glb -o {o}.png --size 0x10", 2, "--size"),
     ("preview {f}/quad.glb -o {o}.png --eye 0,0,0 --target 0,0,0", 2, "eye and target must differ"),
     ("preview {f}/quad.glb -o {o}.png --up 0,0,0", 2, "--up: invalid direction"),

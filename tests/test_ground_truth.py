@@ -95,6 +95,6 @@ def test_ignoring_the_world_per_uv_scale_fails_the_check(gl, scene_setup, monkey
         unit = lambda v: v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-12)  # noqa: E731
         return unit(dpdu), unit(dpdv)
 
-    monkeypatch.setattr("extrutool.render.preview.uv_derivatives", unit_tangents)
+    monkeypatch.setattr("extrutool.render.renderer.uv_derivatives", unit_tangents)
     scores = [_coverage_iou(scene_setup, theta, phi)[0] for theta, phi in VIEWS if theta >= 45.0]
     assert min(scores) < IOU_TARGET, f"broken tangents still scored {scores}"

@@ -235,7 +235,7 @@ def test_tileable_map_tiles_without_a_seam(gl, tmp_path):
     emap = extrutool.bake(mask, tileable=True)
     quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
     from extrutool.gltf_io import Primitive
-    from extrutool.render.preview import features_for
+    from extrutool.render.renderer import features_for
 
     material = extrutool.apply(quad, emap, depth=0.1, tiles=(4, 2)).material
     assert not features_for(Primitive(quad, (1, 1, 1, 1), material, emap.to_rgba(8))).tiled

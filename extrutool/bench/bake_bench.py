@@ -22,12 +22,15 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..bake import GRADIENT_SIGMA, signed_field, unit_gradient
+from ..bake import GRADIENT_SIGMA, bake, signed_field, unit_gradient
 from ..distance import distances
+from ..errors import ExtrutoolError
 from ..extrusion_map import DISTANCE_METHODS, ExtrusionMap, save_map
+from ..fileio import atomic_output, write_bytes_atomic
 from . import scenes
 
 #: The paper's Table 1 (seconds; Pentium IV 3 GHz, GeForce 7600GS): EDT, gradient, total.
@@ -38,6 +41,7 @@ PAPER_TABLE_1 = {
     ("shapes", 1024): (0.359, 0.454, 0.813),
 }
 MAX_DISTANCE = 64.0
+SIGMA_CANDIDATES = (0.0, 0.75, 1.0, 1.5, 2.0)
 FULL_CONFIGS = [("text", 512), ("shapes", 512), ("text", 1024), ("shapes", 1024), ("shapes", 2048), ("shapes", 4096)]
 QUICK_CONFIGS = [("text", 512), ("shapes", 1024)]
 
@@ -47,18 +51,14 @@ class StageTimes:
     scene: str
     size: int
     method: str
-    distance_ms: float
+    bake_ms: float  # extrutool.bake() and packing to 8-bit RGBA, as a user calls them: no file write
+    distance_ms: float  # the stages, timed on their own
     gradient_ms: float
     packing_ms: float
     write_ms: float
     scipy_ms: float
     max_error: float
     mean_error: float
-
-    @property
-    def bake_ms(self) -> float:
-        """Distance + gradient + packing: the bake without the file write."""
-        return self.distance_ms + self.gradient_ms + self.packing_ms
 
 
 def _median_ms(run: Callable[[], object], repeats: int) -> tuple[float, object]:
@@ -90,9 +90,20 @@ def scene_input(scene: str, size: int, method: str) -> tuple[np.ndarray, np.ndar
     return coverage, coverage > 0.5
 
 
+def _warm_up(method: str) -> None:
+    """Compile (or load from the cache) every kernel a method uses, outside the timings."""
+    warm = np.zeros((64, 64), np.float32)
+    warm[20:40, 18:44] = 1.0
+    warm[19, 18:44] = 0.5
+    bake(warm, method=method).to_rgba(8)
+    bake(warm > 0.5, method=method, tileable=True).to_rgba(16)
+
+
 def time_stages(scene: str, size: int, method: str, repeats: int, folder: Path) -> StageTimes:
     coverage, mask = scene_input(scene, size, method)
-    distances(coverage[:128, :128], mask[:128, :128], method)  # compile and warm up
+    _warm_up(method)
+    shape = coverage if method == "subpixel" else mask
+    bake_ms, _ = _median_ms(lambda: bake(shape, method=method, max_distance=MAX_DISTANCE).to_rgba(8), repeats)
     distance_ms, measured = _median_ms(lambda: distances(coverage, mask, method, max_distance=MAX_DISTANCE), repeats)
 
     def gradient() -> tuple[np.ndarray, np.ndarray]:
@@ -111,6 +122,7 @@ def time_stages(scene: str, size: int, method: str, repeats: int, folder: Path) 
         scene,
         size,
         method,
+        bake_ms,
         distance_ms,
         gradient_ms,
         packing_ms,
@@ -265,37 +277,75 @@ def _targets(rows: list[StageTimes], subpixel: dict, memory: dict) -> list[str]:
     return [*lines, "", *_gaps(by), ""]
 
 
+def _megapixels(size: int) -> float:
+    return size * size / 1e6
+
+
 def _gaps(by: dict) -> list[str]:
     """What the measurements say about the targets a run misses."""
     notes = []
+    for scene in ("text", "shapes"):
+        r = by.get((scene, 1024, "exact"))
+        if r and r.bake_ms > 25:
+            stages = r.distance_ms + r.gradient_ms + r.packing_ms
+            notes.append(
+                f"- 1024² {scene}: `bake()` and packing take {r.bake_ms:.1f} ms; the same stages timed one by one "
+                f"sum to {stages:.1f} ms (distance {r.distance_ms:.1f}, gradient {r.gradient_ms:.1f}, packing "
+                f"{r.packing_ms:.1f}). The exact transform alone is {r.distance_ms / 25:.0%} of the 25 ms budget, and "
+                "on 2 cores each hand-over between OpenCV's and numba's thread pools costs a few milliseconds more."
+            )
     big, mid = by.get(("shapes", 4096, "exact")), by.get(("shapes", 1024, "exact"))
     if big and mid and big.bake_ms > 500:
+        big_mp, mid_mp = _megapixels(4096), _megapixels(1024)
         sed = by.get(("shapes", 4096, "4sed"))
         notes.append(
-            f"- 4096²: the exact transform alone (OpenCV's Felzenszwalb-Huttenlocher on two threads, with the inside "
-            f"chamfer beside it) takes {big.distance_ms:.0f} of the {big.bake_ms:.0f} ms. Per megapixel it costs "
-            f"{big.distance_ms / 16.78:.1f} ms at 4096² against {mid.distance_ms / 1.05:.1f} ms at 1024², and the "
-            f"one-pass gradient {big.gradient_ms / 16.78:.1f} against {mid.gradient_ms / 1.05:.1f}: a 64 MiB float "
-            "image no longer fits in cache, so the time grows with memory traffic, not arithmetic. The same holds "
-            f"for scipy ({big.scipy_ms / 16.78:.0f} against {mid.scipy_ms / 1.05:.0f} ms per megapixel)."
+            f"- 4096²: the exact transform alone (OpenCV's, {cv2.getNumThreads()} threads, with the inside chamfer "
+            f"beside it) takes {big.distance_ms:.0f} of the {big.bake_ms:.0f} ms. Per megapixel it costs "
+            f"{big.distance_ms / big_mp:.1f} ms at 4096² against {mid.distance_ms / mid_mp:.1f} ms at 1024², and the "
+            f"one-pass gradient {big.gradient_ms / big_mp:.1f} against {mid.gradient_ms / mid_mp:.1f}; scipy's "
+            f"transform {big.scipy_ms / big_mp:.0f} against {mid.scipy_ms / mid_mp:.0f}. Every stage slows per pixel "
+            "once the 64 MiB float images no longer fit in cache."
             + (
-                f" The paper's 4SED, whose outside and inside fields run on one core each, bakes 4096² in "
-                f"{sed.bake_ms:.0f} ms."
+                f" The paper's 4SED (outside and inside fields on one core each) takes {sed.bake_ms:.0f} ms."
                 if sed
                 else ""
             )
         )
-    small_exact, small_sub = by.get(("shapes", 512, "exact")), by.get(("shapes", 512, "subpixel"))
-    if small_exact and small_sub and small_sub.bake_ms > 3 * small_exact.bake_ms:
-        notes.append(
-            f"- Sub-pixel at 512²: {small_sub.bake_ms:.1f} ms against {small_exact.bake_ms:.1f} ms. The anti-aliased "
-            "sweeps are sequential along each field (one core per field), while OpenCV's exact transform splits every "
-            "field across both cores and is at its most efficient on small maps; from 1024² on the ratio is within 3x."
-        )
+    sizes = sorted({size for (scene, size, method) in by if scene == "shapes"})
+    for size in sizes:
+        exact, sub = by.get(("shapes", size, "exact")), by.get(("shapes", size, "subpixel"))
+        if exact and sub and sub.bake_ms > 3 * exact.bake_ms:
+            notes.append(
+                f"- Sub-pixel at {size}²: {sub.bake_ms:.1f} ms against {exact.bake_ms:.1f} ms for exact. Its sweeps "
+                "are sequential within a field (one core per field), while OpenCV's exact transform splits each field "
+                "across the cores; the fixed cost per row weighs most on small maps."
+            )
     return ["Where a target is missed:", "", *notes] if notes else []
 
 
-def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> str:
+def filter_sweep(size: int = 512) -> dict[str, dict[float, float]]:
+    """Largest 99th-percentile angular error over the three analytic scenes, by Gaussian sigma:
+    the rule that chose :data:`GRADIENT_SIGMA` (smallest worst case, so no scene is sacrificed)."""
+    cases = [scenes.disks_scene(size), scenes.square_scene(size, 8.0), scenes.square_scene(size, 27.0)]
+    result: dict[str, dict[float, float]] = {}
+    for family, method in (("pixel-centre (exact, 4sed)", "exact"), ("sub-pixel", "subpixel")):
+        prepared = []
+        for scene in cases:
+            mask = scene.coverage > 0.5
+            image = scene.coverage if method == "subpixel" else mask.astype(np.float32)
+            measured = distances(image, mask, method)
+            near = (np.abs(scene.signed_distance) < 2.0) & ~scene.ambiguous
+            prepared.append((signed_field(measured.outside, measured.inside, mask, method)[0], scene, near))
+        for sigma in SIGMA_CANDIDATES:
+            worst = max(
+                float(np.percentile(scenes.angle_error_deg(unit_gradient(signed, sigma), scene.normal)[near], 99))
+                for signed, scene, near in prepared
+            )
+            result.setdefault(family, {})[sigma] = worst
+    return result
+
+
+def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float, sweep: dict) -> str:
     lines = [
         "# Bake benchmark",
         "",
@@ -375,6 +425,10 @@ def _report(rows, subpixel, gradients, memory, quick: bool, seconds: float) -> s
 
 def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: Callable[[str], None] = print) -> Path:
     """Run the bake benchmark and write its report and plot into ``out_dir``."""
+    try:
+        import matplotlib  # noqa: F401 - checked now, not after minutes of timing
+    except ImportError:
+        raise ExtrutoolError("the benchmark's plot needs matplotlib: pip install 'extrutool[bench]'") from None
     started = time.perf_counter()
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
@@ -391,27 +445,24 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
     log("bench bake: accuracy on analytic shapes")
     subpixel = subpixel_errors(256 if quick else 512)
     gradients = gradient_errors(256 if quick else 512)
+    sweep = filter_sweep(256 if quick else 512)
     memory = {}
     if not quick:
         for method in DISTANCE_METHODS:
             memory[(4096, method)] = peak_memory_bytes(4096, method)
     report = folder / "bench-bake.md"
-    _plot(rows, folder / "bench-bake.png")
-    report.write_text(
-        _report(rows, subpixel, gradients, memory, quick, time.perf_counter() - started), encoding="utf-8"
-    )
-    (folder / "bench-bake.json").write_text(
-        json.dumps(
-            {
-                "rows": [r.__dict__ | {"bake_ms": r.bake_ms} for r in rows],
-                "subpixel": subpixel,
-                "gradient": gradients,
-                "memory": {f"{s}-{m}": v for (s, m), v in memory.items()},
-            },
-            indent=1,
-        ),
-        encoding="utf-8",
-    )
+    with atomic_output(folder / "bench-bake.png") as plot:
+        _plot(rows, plot)
+    text = _report(rows, subpixel, gradients, memory, quick, time.perf_counter() - started, sweep)
+    write_bytes_atomic(report, text.encode("utf-8"))
+    raw = {
+        "rows": [r.__dict__ for r in rows],
+        "subpixel": subpixel,
+        "gradient": gradients,
+        "filter_sweep": {family: {str(k): v for k, v in by.items()} for family, by in sweep.items()},
+        "memory": {f"{size}-{method}": grown for (size, method), grown in memory.items()},
+    }
+    write_bytes_atomic(folder / "bench-bake.json", json.dumps(raw, indent=1).encode("utf-8"))
     return report
 
 

@@ -1,4 +1,4 @@
-"""Compiled inner loops of the bake: signed field, unit gradient and RGBA packing.
+"""Compiled inner loops of the bake: signed field, padding, unit gradient and RGBA packing.
 
 Each is one pass over the map, parallel over rows (numba ``prange``), so a 1024 x 1024 bake
 spends its time in the distance transform rather than in numpy temporaries. Compiled code is
@@ -147,6 +147,9 @@ def pack(
             for k in range(2):
                 level = gradient[y, x, k] * half_top + half_top + np.float32(0.5)
                 out[y, x, k] = np.int64(min(max(level, np.float32(0.0)), np.float32(top)))
-            # Truncation of a non-negative value is floor: never above the true distance.
-            out[y, x, 2] = np.int64(min(max(float(distance[y, x]) * scale, 0.0), top))
+            # Truncation of a non-negative value is floor: never above the true distance. The
+            # relative 1e-6 absorbs float32 rounding of the distance itself (a sqrt may round up
+            # by half an ulp); distances at the clamp keep the top level.
+            d = float(distance[y, x])
+            out[y, x, 2] = top if d >= max_distance else np.int64(max(d * scale * (1.0 - 1e-6), 0.0))
             out[y, x, 3] = top if shape[y, x] else 0

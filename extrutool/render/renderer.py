@@ -110,7 +110,11 @@ def _draw(
         nearest = ctx.sampler(
             texture=texture, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=True, repeat_y=True
         )
-        linear = ctx.sampler(texture=texture, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=True, repeat_y=True)
+        # Bilinear normals blend neighbouring texels: across the map's edge only if it repeats.
+        repeats = material.tileable or tuple(material.tiles) != (1.0, 1.0)
+        linear = ctx.sampler(
+            texture=texture, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=repeats, repeat_y=repeats
+        )
         created += [nearest, linear, texture]
         nearest.use(location=0)
         linear.use(location=1)
