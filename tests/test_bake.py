@@ -76,7 +76,7 @@ def test_full_shape_warns_and_gives_a_valid_map():
     np.testing.assert_allclose(np.linalg.norm(emap.gradient, axis=-1), 1.0)
 
 
-@pytest.mark.parametrize("shape", [(1, 1), (1, 7), (7, 1)])
+@pytest.mark.parametrize("shape", [(1, 1), (1, 2), (2, 1), (1, 7), (7, 1)])
 def test_tiny_images(shape):
     mask = np.zeros(shape, bool)
     mask[0, 0] = True
@@ -106,3 +106,30 @@ def test_non_square_map_keeps_its_size():
     emap = extrutool.bake(mask)
     assert emap.size == (64, 16)
     assert math.isclose(emap.distance[8, 40], 8.0)
+
+
+def test_16_bit_levels_never_exceed_float64_truth_at_long_range():
+    """float32 square roots may round up by half an ulp; at 16 bits and max distance 100 that
+    used to cross a level (offset (31, 49), for one)."""
+    mask = np.zeros((140, 140), bool)
+    mask[3, 3] = True
+    mask[100, 120] = True
+    emap = extrutool.bake(mask, max_distance=100.0)
+    truth = np.minimum(brute_force_distance(mask), 100.0)
+    stored = emap.to_rgba(16)[..., 2].astype(np.float64) * 100.0 / 65535.0
+    assert (stored <= truth).all()
+    assert (stored >= truth - 100.0 / 65535.0 * 1.1).all()  # floor, less the 1e-6 guard
+
+
+def test_replacing_parameters_of_a_loaded_map_repacks_it(tmp_path):
+    from dataclasses import replace
+
+    mask = np.zeros((16, 16), bool)
+    mask[4:8, 4:8] = True
+    path = tmp_path / "map.png"
+    extrutool.save_map(extrutool.bake(mask, max_distance=64.0), path)
+    loaded = extrutool.load_map(path)
+    rescaled = replace(loaded, max_distance=16.0)
+    assert rescaled.stored_rgba is None
+    assert (rescaled.to_rgba(8)[..., 2] >= loaded.to_rgba(8)[..., 2]).all()  # same distances, finer scale
+    assert (rescaled.to_rgba(8)[..., 2] > loaded.to_rgba(8)[..., 2]).any()

@@ -44,7 +44,8 @@ def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
         [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, check=False
     )
     assert result.returncode == 0, result.stderr
-    assert read_image(result.stdout.strip()).pixels[..., 3].max() == 1.0
+    covered = read_image(result.stdout.strip()).pixels[..., 3] > 0
+    assert 0.1 < covered.mean() < 0.6  # the crate's shapes, framed: not empty, not a flat square
 
 
 def test_built_in_assets_are_what_the_generator_makes(tmp_path):
