@@ -292,8 +292,8 @@ def _gaps(by: dict) -> list[str]:
                 f"- 1024² {scene}: `bake()` and packing take {r.bake_ms:.1f} ms; the same stages timed one by one "
                 f"sum to {stages:.1f} ms (distance {r.distance_ms:.1f}, gradient {r.gradient_ms:.1f}, packing "
                 f"{r.packing_ms:.1f}), so the whole call spends {r.bake_ms - stages:.1f} ms between them (input "
-                "checks, fresh arrays, switching between OpenCV's and numba's thread pools). The exact transform alone is "
-                f"{r.distance_ms / 25:.0%} of the 25 ms budget. Timings on a shared 2-core machine vary by a third "
+                "checks, fresh arrays, switching between OpenCV's and numba's thread pools). The exact transform "
+                f"alone is {r.distance_ms / 25:.0%} of the 25 ms budget. Timings on a shared 2-core machine vary by a third "
                 "from run to run; compare the ratios to scipy, measured in the same run."
             )
     big, mid = by.get(("shapes", 4096, "exact")), by.get(("shapes", 1024, "exact"))
