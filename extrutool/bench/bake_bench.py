@@ -293,8 +293,8 @@ def _gaps(by: dict) -> list[str]:
                 f"sum to {stages:.1f} ms (distance {r.distance_ms:.1f}, gradient {r.gradient_ms:.1f}, packing "
                 f"{r.packing_ms:.1f}), so the whole call spends {r.bake_ms - stages:.1f} ms between them (input "
                 "checks, fresh arrays, switching between OpenCV's and numba's thread pools). The exact transform "
-                f"alone is {r.distance_ms / 25:.0%} of the 25 ms budget. Timings on a shared 2-core machine vary by a third "
-                "from run to run; compare the ratios to scipy, measured in the same run."
+                f"alone is {r.distance_ms / 25:.0%} of the 25 ms budget. Timings on a shared 2-core machine vary "
+                "by a third from run to run; compare the ratios to scipy, measured in the same run."
             )
     big, mid = by.get(("shapes", 4096, "exact")), by.get(("shapes", 1024, "exact"))
     if big and mid and big.bake_ms > 500:
