@@ -30,15 +30,16 @@ DEFAULT_THRESHOLD = 0.5
 DEFAULT_MAX_DISTANCE = 64.0
 
 #: Standard deviation (texels) of the Gaussian applied to the signed field before its gradient,
-#: by method, chosen by angular error against analytic normals within 2 texels of the outline
-#: (disks, squares at 8 and 27 degrees; 512 texels; ``extrutool bench bake`` measures it).
-#: Pixel-centre distances follow the texel staircase: plain differences err 9-10 degrees on
-#: average there, sigma 1.5 brings that to 1-3.6 (99th percentile under 10). Sub-pixel
-#: distances are smooth already: sigma 0.75 gives 0.2-0.6 degrees mean, 2 at the 99th.
+#: by method: the sigma whose worst 99th-percentile angular error against analytic normals,
+#: within 2 texels of the outline, is smallest over disks and squares at 8 and 27 degrees
+#: (``extrutool bench bake`` reruns the sweep). Pixel-centre distances follow the texel
+#: staircase: plain differences err 9-10 degrees on average there, sigma 1.5 brings that to
+#: 1-3.6 (99th percentile under 10). Sub-pixel distances are smooth already: sigma 0.75 gives
+#: 0.2-0.6 degrees mean, 2 at the 99th.
 GRADIENT_SIGMA = {"exact": 1.5, "4sed": 1.5, "subpixel": 0.75}
 
-#: Input counts as anti-aliased (and gets the sub-pixel method by default) when at least this
-#: share of the texels along its outline are grey (strictly between black and white).
+#: Input counts as anti-aliased (and gets the sub-pixel method by default) when, along at least
+#: this share of its outline, a grey texel sits between near-black and near-white neighbours.
 GREY_EDGE_SHARE = 0.25
 #: Levels within this of black or white count as black or white when judging edges (noise, JPEG).
 GREY_TOLERANCE = 0.1
