@@ -138,11 +138,7 @@ def _run_preview(args: argparse.Namespace) -> None:
         raise UsageError(
             "preview renders glTF: give a .glb or .gltf file (make one with 'extrutool apply')", args.asset
         )
-    if args.eye is not None and args.target is not None and args.eye == args.target:
-        raise UsageError("camera eye and target must differ")
-    if not args.fov < 180.0:
-        raise UsageError(f"--fov must be below 180 degrees, got {args.fov}")
-    pixels = preview(
+    pixels = preview(  # the camera checks its own values (UsageError)
         args.asset, size=args.size, eye=args.eye, target=args.target, up=args.up, fov_deg=args.fov, light=args.light
     )
     write_image(pixels, output)

@@ -137,7 +137,7 @@ BAD = [
     ("preview {f}/quad.glb -o {o}.png --up 0,0,0", 2, "--up: invalid direction"),
     ("preview {f}/quad.glb -o {o}.png --eye 0,0,0", 2, "camera eye and target must differ"),  # the quad's centre
     ("preview {f}/quad.glb -o {o}.png --light 0,0,0", 2, "--light: invalid direction"),
-    ("preview {f}/quad.glb -o {o}.png --fov 180", 2, "--fov must be below 180"),
+    ("preview {f}/quad.glb -o {o}.png --fov 180", 2, "field of view must be between 0 and 180 degrees"),
     ("preview {f}/zero-scale.glb -o {o}.png", 1, "zero-scale.glb: node 0: transform is singular"),
     ("preview {f}/short-matrix.glb -o {o}.png", 1, "short-matrix.glb: node 0: matrix must be 16 finite numbers"),
     ("preview {f}/bad-color.glb -o {o}.png", 1, "bad-color.glb: material 0: baseColorFactor must be 4 numbers"),
