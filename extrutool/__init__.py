@@ -11,6 +11,17 @@ The library API, in pipeline order::
 
 __version__ = "0.1.0"
 
+import os as _os
+from pathlib import Path as _Path
+
+# numba caches compiled kernels beside their source by default, which for an installed package
+# means inside site-packages: files pip does not know of, left behind as a namespace package that
+# shadows a later editable install. Keep them in the user's cache instead.
+_os.environ.setdefault(
+    "NUMBA_CACHE_DIR",
+    str(_Path(_os.environ.get("XDG_CACHE_HOME") or _Path.home() / ".cache") / "extrutool" / "numba"),
+)
+
 from .apply import apply
 from .bake import bake, shape_mask
 from .camera import Camera, frame_bounds
@@ -19,7 +30,7 @@ from .extrusion_map import ExtrusionMap, load_map, save_map
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene, save_asset
 from .material import ExtrusionMaterial
 from .mesh import SurfaceMesh, load_mesh, surface_mesh
-from .preview import preview
+from .preview import PreviewStats, preview, preview_stats
 
 __all__ = [
     "Camera",
@@ -29,6 +40,7 @@ __all__ = [
     "ExtrutoolError",
     "ExtrutoolWarning",
     "InputError",
+    "PreviewStats",
     "Scene",
     "SurfaceMesh",
     "UsageError",
@@ -40,6 +52,7 @@ __all__ = [
     "load_mesh",
     "load_scene",
     "preview",
+    "preview_stats",
     "save_asset",
     "save_map",
     "shape_mask",

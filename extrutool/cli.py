@@ -7,6 +7,7 @@ status 2 (bad usage) or 1 (bad input), with no traceback and no output file left
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import warnings
@@ -22,6 +23,7 @@ from .fileio import check_output_path
 from .images import MAX_IMAGE_SIDE
 from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
+from .render import DEBUG_VIEWS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -130,7 +132,7 @@ def _run_apply(args: argparse.Namespace) -> None:
 
 def _run_preview(args: argparse.Namespace) -> None:
     from .images import write_image
-    from .preview import preview
+    from .preview import preview, preview_stats
 
     output = check_output_path(args.output, args.asset)
     _require_suffix(output, (".png",))
@@ -138,10 +140,16 @@ def _run_preview(args: argparse.Namespace) -> None:
         raise UsageError(
             "preview renders glTF: give a .glb or .gltf file (make one with 'extrutool apply')", args.asset
         )
-    pixels = preview(  # the camera checks its own values (UsageError)
-        args.asset, size=args.size, eye=args.eye, target=args.target, up=args.up, fov_deg=args.fov, light=args.light
-    )
+    view = {"size": args.size, "eye": args.eye, "target": args.target, "up": args.up, "fov_deg": args.fov}
+    options = {**view, "light": args.light, "debug": args.debug}  # the camera checks its own values
+    if args.stats:
+        measured = preview_stats(args.asset, **options)
+        pixels = measured.image
+    else:
+        pixels = preview(args.asset, **options)
     write_image(pixels, output)
+    if args.stats:
+        print(json.dumps({"image": str(output), **measured.as_dict()}))
 
 
 def _run_bench(args: argparse.Namespace) -> None:
@@ -255,6 +263,17 @@ def build_parser() -> argparse.ArgumentParser:
         type=_direction,
         metavar="X,Y,Z",
         help="direction towards the light (default: over the viewer's left shoulder)",
+    )
+    preview.add_argument(
+        "--debug",
+        choices=tuple(DEBUG_VIEWS),
+        help="draw a debug view instead of the shading: iterations (march steps as a heat map), normals, "
+        "depth (0 on the polygon, 1 at the extrusion depth), uv",
+    )
+    preview.add_argument(
+        "--stats",
+        action="store_true",
+        help="print JSON: covered pixels, mean and max march iterations per covered pixel, frame time",
     )
 
     bench = command("bench", "Measure what accuracy costs in time; write the reports to docs/.", _run_bench)

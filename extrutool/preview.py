@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +17,7 @@ from .camera import DEFAULT_FOV_DEG, DEFAULT_UP, Camera, frame_bounds
 from .errors import UsageError
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene
 from .images import MAX_IMAGE_SIDE
+from .render import DEBUG_VIEWS
 
 DEFAULT_SIZE = (512, 512)
 
@@ -58,6 +60,51 @@ def resolve_camera(
     return frame_bounds(scene.bounds, size[0] / size[1], eye=eye, target=target, up=up, fov_deg=fov_deg)
 
 
+@dataclass(frozen=True)
+class PreviewStats:
+    """What a frame cost: march iterations per covered pixel and the frame time."""
+
+    image: np.ndarray
+    covered_pixels: int
+    mean_iterations: float
+    max_iterations: int
+    frame_ms: float
+
+    def as_dict(self) -> dict[str, float | int]:
+        """The figures as JSON-ready values (``preview --stats`` prints them)."""
+        return {
+            "covered_pixels": self.covered_pixels,
+            "mean_iterations": round(self.mean_iterations, 3),
+            "max_iterations": self.max_iterations,
+            "frame_ms": round(self.frame_ms, 3),
+        }
+
+
+def _render(
+    asset: Scene | ExtrudedAsset | str | os.PathLike[str],
+    size: tuple[int, int],
+    camera: Camera | None,
+    eye: Vector | None,
+    target: Vector | None,
+    up: Vector,
+    fov_deg: float,
+    light: Vector | None,
+    debug: str | None,
+    stats: bool,
+):
+    from .render.renderer import RenderSettings, render_frame
+
+    width, height = int(size[0]), int(size[1])
+    if not (1 <= width <= MAX_IMAGE_SIDE and 1 <= height <= MAX_IMAGE_SIDE):
+        raise UsageError(f"image size must be between 1x1 and {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}, got {width}x{height}")
+    if debug is not None and debug not in DEBUG_VIEWS:
+        raise UsageError(f"unknown debug view {debug!r}; choose one of {', '.join(DEBUG_VIEWS)}")
+    scene = as_scene(asset)
+    chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
+    light_direction = light if light is not None else default_light(chosen)
+    return render_frame(scene, RenderSettings((width, height), chosen, light_direction, debug, stats))
+
+
 def preview(
     asset: Scene | ExtrudedAsset | str | os.PathLike[str],
     *,
@@ -68,18 +115,44 @@ def preview(
     up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
     light: Vector | None = None,
+    debug: str | None = None,
 ) -> np.ndarray:
     """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
 
     Returns an H x W x 4 uint8 array, row 0 at the top, alpha 0 wherever nothing was hit.
     Without a camera the asset frames itself; ``light`` points towards the light (world).
+    ``debug`` draws one of :data:`DEBUG_VIEWS` instead of the shading: ``iterations`` (a heat
+    map of march steps, white at the compile-time limit), ``normals`` (world normal as RGB),
+    ``depth`` (0 on the polygon to 1 at the extrusion depth) or ``uv`` (where the ray met the
+    extrusion).
     """
-    from .render.renderer import RenderSettings, render  # GL only when rendering
+    return _render(asset, size, camera, eye, target, up, fov_deg, light, debug, False).image
 
-    width, height = int(size[0]), int(size[1])
-    if not (1 <= width <= MAX_IMAGE_SIDE and 1 <= height <= MAX_IMAGE_SIDE):
-        raise UsageError(f"image size must be between 1x1 and {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}, got {width}x{height}")
-    scene = as_scene(asset)
-    chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
-    settings = RenderSettings((width, height), chosen, light if light is not None else default_light(chosen))
-    return render(scene, settings)
+
+def preview_stats(
+    asset: Scene | ExtrudedAsset | str | os.PathLike[str],
+    *,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    camera: Camera | None = None,
+    eye: Vector | None = None,
+    target: Vector | None = None,
+    up: Vector = DEFAULT_UP,
+    fov_deg: float = DEFAULT_FOV_DEG,
+    light: Vector | None = None,
+    debug: str | None = None,
+) -> PreviewStats:
+    """Render like :func:`preview` and measure the frame: iterations per covered pixel, time.
+
+    The frame time is the draw calls until the GPU finished (on llvmpipe, the CPU rasteriser);
+    it varies from run to run, so compare ratios measured side by side.
+    """
+    frame = _render(asset, size, camera, eye, target, up, fov_deg, light, debug, True)
+    covered = frame.image[..., 3] > 0
+    steps = frame.iterations[covered]
+    return PreviewStats(
+        image=frame.image,
+        covered_pixels=int(covered.sum()),
+        mean_iterations=float(steps.mean()) if steps.size else 0.0,
+        max_iterations=int(steps.max()) if steps.size else 0,
+        frame_ms=frame.frame_ms,
+    )

@@ -34,6 +34,7 @@ struct MarchHit {
     bool found;
     bool top;     // hit the top face at the entry point: shade with the polygon normal
     vec3 p;       // hit point in map space
+    int steps;    // march iterations taken (counted only when MARCH_COUNTS_STEPS)
 };
 
 // Ray parameter at which a point moving from p along dir leaves the box [lo, hi].
@@ -51,7 +52,7 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
 }
 
 MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
-    MarchHit hit = MarchHit(false, false, vec3(start, 0.0));
+    MarchHit hit = MarchHit(false, false, vec3(start, 0.0), 0);
     if (ray.z <= 0.0) {
         return hit;  // the ray leaves the surface: nothing below it can be seen
     }
@@ -69,6 +70,9 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         if (i >= u_max_steps) {
             break;
         }
+#ifdef MARCH_COUNTS_STEPS
+        hit.steps = i + 1;
+#endif
         vec3 p = origin + s * ray;
         vec4 texel = map_at(p.xy, sample_limit);
         if (texel.a >= 0.5) {

@@ -1,6 +1,8 @@
 #version 330 core
 // Fragment stage for every surface. Feature defines (injected after #version) select what is
-// compiled: FEATURE_EXTRUSION (the march), FEATURE_TILED (repeated, non-periodic map).
+// compiled: FEATURE_EXTRUSION (the march), FEATURE_TILED (repeated, non-periodic map),
+// FEATURE_DEBUG_VIEW (one of the DEBUG_VIEW_* codes instead of shading), FEATURE_STATS (a second
+// output with the march's iteration count per pixel).
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -10,9 +12,15 @@ in vec3 v_dpdv;
 
 uniform vec3 u_eye;
 
-out vec4 frag_color;
+layout(location = 0) out vec4 frag_color;
+#ifdef FEATURE_STATS
+layout(location = 1) out vec4 frag_stats;  // x: march iterations, y: hit depth (0 top, 1 floor)
+#endif
 
 #include "lighting.glsl"
+#ifdef FEATURE_DEBUG_VIEW
+#include "debug_views.glsl"
+#endif
 
 #ifdef FEATURE_EXTRUSION
 #include "extrusion_march.glsl"
@@ -24,6 +32,9 @@ uniform vec2 u_tiles;            // map repetitions over the unit UV square
 
 void main() {
     vec3 normal = normalize(v_normal);
+    int steps = 0;          // march iterations (0 without a march)
+    float hit_depth = 0.0;  // 0 on the polygon, 1 at the extrusion depth
+    vec2 hit_uv = v_uv;     // where the ray met the extrusion, in UV
 #ifdef FEATURE_EXTRUSION
     // Columns: world displacement per map unit along x and y, and per unit of z (the depth,
     // into the surface). Inverting it takes the view ray into map space exactly, with the
@@ -38,6 +49,9 @@ void main() {
         if (!hit.found) {
             discard;
         }
+        steps = hit.steps;
+        hit_depth = hit.p.z;
+        hit_uv = hit.p.xy / u_tiles;
         if (!hit.top) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
             // it is (W gx, H gy, 0), and covectors go to world space by the transpose.
@@ -48,5 +62,23 @@ void main() {
     }
     // Degenerate UVs (no frame): the plain surface, never a division by zero.
 #endif
+#if !defined(FEATURE_DEBUG_VIEW)
     frag_color = vec4(shade(normal), 1.0);
+#elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_ITERATIONS
+#ifdef FEATURE_EXTRUSION
+    float budget = float(max(u_max_steps, 1));
+#else
+    float budget = 1.0;
+#endif
+    frag_color = vec4(heat(float(steps) / budget), 1.0);
+#elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_NORMALS
+    frag_color = vec4(normal * 0.5 + 0.5, 1.0);
+#elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_DEPTH
+    frag_color = vec4(vec3(hit_depth), 1.0);
+#elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_UV
+    frag_color = vec4(fract(hit_uv), 0.0, 1.0);
+#endif
+#ifdef FEATURE_STATS
+    frag_stats = vec4(float(steps), hit_depth, 0.0, 1.0);
+#endif
 }

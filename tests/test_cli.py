@@ -236,3 +236,17 @@ def test_bench_bake_quick_writes_its_report(tmp_path, capfd):
     for expected in ("| shapes | 1024² | exact |", "| subpixel |", "paper total", "scipy EDT alone"):
         assert expected in report
     assert "bench bake: shapes 1024² subpixel" in err
+
+
+def test_preview_stats_and_debug_from_the_command_line(files, tmp_path, capfd, gl):
+    import json
+
+    image = tmp_path / "p.png"
+    status, out, err = _run(["preview", str(files / "quad.glb"), "-o", str(image), "--size", "64x64", "--stats"], capfd)
+    assert status == 0, err
+    figures = json.loads(out.strip().splitlines()[-1])
+    assert figures["image"] == str(image) and figures["covered_pixels"] > 0
+    assert 1 <= figures["mean_iterations"] <= figures["max_iterations"] <= 64 and figures["frame_ms"] > 0
+    debug = tmp_path / "d.png"
+    assert _run(["preview", str(files / "quad.glb"), "-o", str(debug), "--debug", "normals"], capfd)[0] == 0
+    assert _run(["preview", str(files / "quad.glb"), "-o", str(debug), "--debug", "wireframe"], capfd)[0] == 2

@@ -243,3 +243,47 @@ def test_tileable_map_tiles_without_a_seam(gl, tmp_path):
         rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _look(eye), tiles=(4, 2), depth=0.1)
         _assert_sane(rendered, footprint)
         assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, eye
+
+
+def test_debug_views_and_stats(gl, tmp_path, sheet):
+    emap = sheet
+    path = tmp_path / "asset.glb"
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=DEPTH), path)
+    vertical, oblique = _camera(0.0), _camera(55.0, 20.0)
+    for camera in (vertical, oblique):
+        normals = extrutool.preview(path, size=SIZE, camera=camera, debug="normals").astype(int)
+        depth = extrutool.preview(path, size=SIZE, camera=camera, debug="depth")
+        hit = normals[..., 3] > 0
+        tops, walls = hit & (depth[..., 0] == 0), hit & (depth[..., 0] > 0)
+        assert tops.any() and walls.any()
+        # Top faces take the polygon's normal, (0, 0, 1); a few "tops" are walls hit within 1/255 of it.
+        assert (np.abs(normals[tops][:, :3] - [128, 128, 255]) <= 1).all(axis=1).mean() > 0.97
+        assert (np.abs(normals[walls][:, 2] - 128) <= 2).all()  # walls stand upright: normal.z = 0
+    hit = extrutool.preview(path, size=SIZE, camera=vertical)[..., 3] > 0
+    uv = extrutool.preview(path, size=SIZE, camera=vertical, debug="uv")
+    columns = np.nonzero(hit.any(axis=0))[0]
+    left, right = uv[hit[:, columns[0]], columns[0], 0].mean(), uv[hit[:, columns[-1]], columns[-1], 0].mean()
+    assert right > left + 150  # u runs left to right across the quad
+
+    stats = extrutool.preview_stats(path, size=SIZE, camera=oblique)
+    assert stats.covered_pixels == int((stats.image[..., 3] > 0).sum()) > 0
+    assert (
+        1.0
+        <= stats.mean_iterations
+        <= stats.max_iterations
+        <= extrutool.ExtrusionMaterial.__dataclass_fields__["max_steps"].default
+    )
+    assert stats.frame_ms > 0
+    from_above = extrutool.preview_stats(path, size=SIZE, camera=vertical)
+    assert from_above.mean_iterations < 1.5  # a vertical ray settles on its first sample
+
+
+def test_debug_and_stats_code_is_compiled_only_when_asked():
+    plain = compose("surface.frag", RenderFeatures(extrusion=True))
+    debug = compose("surface.frag", RenderFeatures(extrusion=True, debug_view="iterations"))
+    stats = compose("surface.frag", RenderFeatures(extrusion=True, stats=True))
+    assert "#define FEATURE_DEBUG_VIEW" not in plain and "#define MARCH_COUNTS_STEPS" not in plain
+    assert "#define FEATURE_DEBUG_VIEW 1" in debug and "#define MARCH_COUNTS_STEPS 1" in debug
+    assert "#define FEATURE_STATS 1" in stats and "#define FEATURE_STATS" not in debug
+    with pytest.raises(ValueError, match="unknown debug view"):
+        RenderFeatures(debug_view="wireframe").canonical()

@@ -1,1 +1,6 @@
-"""The renderer: the only package that touches OpenGL (moderngl)."""
+"""The renderer: the only package that touches OpenGL (moderngl); this module itself does not,
+so the library can name the debug views without loading GL."""
+
+#: Debug views (``preview --debug``) and their shader codes. Codes are macros, not consts:
+#: ``#if`` cannot see a ``const int``.
+DEBUG_VIEWS = {"iterations": 1, "normals": 2, "depth": 3, "uv": 4}

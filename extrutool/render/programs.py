@@ -15,6 +15,7 @@ from importlib import resources
 import moderngl
 
 from ..material import MAX_STEPS_LIMIT
+from . import DEBUG_VIEWS
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 _MAX_INCLUDE_DEPTH = 8
@@ -22,20 +23,30 @@ _MAX_INCLUDE_DEPTH = 8
 
 @dataclass(frozen=True)
 class RenderFeatures:
-    """What a primitive's material needs compiled in. Use :meth:`canonical` before lookup."""
+    """What a primitive's material and the frame need compiled in. Use :meth:`canonical`."""
 
     extrusion: bool = False
     tiled: bool = False  # map repeats over the face and is not periodic: steps stop at copy edges
+    debug_view: str | None = None  # one of DEBUG_VIEWS, drawn instead of the shading
+    stats: bool = False  # a second output with iterations and hit depth per pixel
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
+        if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
+            raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
         return self if self.extrusion else replace(self, tiled=False)
 
     def defines(self) -> dict[str, str]:
         """The ``#define`` lines this key compiles with (besides the shared constants)."""
         key = self.canonical()
-        flags = {"FEATURE_EXTRUSION": key.extrusion, "FEATURE_TILED": key.tiled}
-        return {name: "1" for name, on in flags.items() if on}
+        flags = {"FEATURE_EXTRUSION": key.extrusion, "FEATURE_TILED": key.tiled, "FEATURE_STATS": key.stats}
+        defines = {name: "1" for name, on in flags.items() if on}
+        if key.debug_view is not None:
+            defines.update({f"DEBUG_VIEW_{name.upper()}": str(code) for name, code in DEBUG_VIEWS.items()})
+            defines["FEATURE_DEBUG_VIEW"] = str(DEBUG_VIEWS[key.debug_view])
+        if key.extrusion and (key.stats or key.debug_view == "iterations"):
+            defines["MARCH_COUNTS_STEPS"] = "1"
+        return defines
 
 
 @cache

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, replace
 
 import moderngl
 import numpy as np
@@ -20,20 +21,35 @@ _caches: dict[int, ProgramCache] = {}
 
 @dataclass(frozen=True)
 class RenderSettings:
-    """Per-frame settings: image size, camera and light."""
+    """Per-frame settings: image size, camera, light, and the optional debug view and stats."""
 
     size: tuple[int, int]
     camera: Camera
     light_direction: tuple[float, float, float]
+    debug_view: str | None = None
+    stats: bool = False
 
 
-def features_for(primitive: Primitive) -> RenderFeatures:
-    """The feature key a primitive's material calls for."""
+@dataclass(frozen=True)
+class Frame:
+    """A rendered frame: RGBA pixels (row 0 at the top) and, with stats, per-pixel figures."""
+
+    image: np.ndarray
+    frame_ms: float  # draw calls until the GPU finished, without set-up or read-back
+    iterations: np.ndarray | None = None  # H x W march iterations (0 where nothing was marched)
+    hit_depth: np.ndarray | None = None  # H x W, 0 on the polygon to 1 at the extrusion depth
+
+
+def features_for(primitive: Primitive, settings: RenderSettings | None = None) -> RenderFeatures:
+    """The feature key a primitive's material (and the frame's debug view and stats) call for."""
+    frame = (
+        RenderFeatures() if settings is None else RenderFeatures(debug_view=settings.debug_view, stats=settings.stats)
+    )
     material = primitive.extrusion
     if material is None:
-        return RenderFeatures()
+        return frame.canonical()
     tiled = tuple(material.tiles) != (1.0, 1.0) and not material.tileable
-    return RenderFeatures(extrusion=True, tiled=tiled).canonical()
+    return replace(frame, extrusion=True, tiled=tiled).canonical()
 
 
 def program_cache(ctx: moderngl.Context) -> ProgramCache:
@@ -58,6 +74,11 @@ def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
 
 def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
     """Render ``scene``; returns H x W x 4 uint8, row 0 at the top, alpha 0 where nothing was hit."""
+    return render_frame(scene, settings).image
+
+
+def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
+    """Render ``scene`` and return the image with its timing and (with ``stats``) per-pixel data."""
     ctx = get_context()
     width, height = settings.size
     camera = settings.camera.with_clip_planes(scene.bounds)
@@ -69,15 +90,23 @@ def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
     try:
         color = ctx.renderbuffer((width, height), 4)
         depth = ctx.depth_renderbuffer((width, height))
-        framebuffer = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
-        resources += [color, depth, framebuffer]
+        attachments = [color]
+        if settings.stats:
+            attachments.append(ctx.renderbuffer((width, height), 4, dtype="f4"))
+        framebuffer = ctx.framebuffer(color_attachments=attachments, depth_attachment=depth)
+        resources += [*attachments, depth, framebuffer]
         framebuffer.use()
         ctx.viewport = (0, 0, width, height)
         framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
         ctx.enable(moderngl.DEPTH_TEST)
+        ctx.finish()
+        started = time.perf_counter()
         for primitive in scene.primitives:
-            resources += _draw(ctx, primitive, view_projection, camera, light)
+            resources += _draw(ctx, primitive, view_projection, camera, light, settings)
+        ctx.finish()
+        frame_ms = (time.perf_counter() - started) * 1000.0
         pixels = framebuffer.read(components=4, dtype="f1")
+        stats = framebuffer.read(components=4, dtype="f4", attachment=1) if settings.stats else None
         error = ctx.error
         if error != "GL_NO_ERROR":
             raise RenderEnvironmentError(f"the OpenGL driver reported {error} while rendering")
@@ -86,14 +115,22 @@ def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
         for resource in reversed(resources):
             resource.release()
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-    image = np.frombuffer(pixels, np.uint8).reshape(height, width, 4)
-    return np.ascontiguousarray(image[::-1])  # GL's row 0 is the bottom
+    image = np.ascontiguousarray(np.frombuffer(pixels, np.uint8).reshape(height, width, 4)[::-1])  # GL: bottom up
+    if stats is None:
+        return Frame(image, frame_ms)
+    figures = np.frombuffer(stats, np.float32).reshape(height, width, 4)[::-1]
+    return Frame(image, frame_ms, np.ascontiguousarray(figures[..., 0]), np.ascontiguousarray(figures[..., 1]))
 
 
 def _draw(
-    ctx: moderngl.Context, primitive: Primitive, view_projection: np.ndarray, camera: Camera, light: np.ndarray
+    ctx: moderngl.Context,
+    primitive: Primitive,
+    view_projection: np.ndarray,
+    camera: Camera,
+    light: np.ndarray,
+    settings: RenderSettings,
 ) -> list:
-    features = features_for(primitive)
+    features = features_for(primitive, settings)
     program = program_cache(ctx).get(features)
     vbo = ctx.buffer(_vertex_data(primitive))
     ibo = ctx.buffer(np.ascontiguousarray(primitive.mesh.indices, np.uint32).tobytes())
