@@ -2,7 +2,8 @@
 // Fragment stage for every surface. Feature defines (injected after #version) select what is
 // compiled: FEATURE_EXTRUSION (the march), FEATURE_TILED (repeated, non-periodic map),
 // FEATURE_DEBUG_VIEW (one of the DEBUG_VIEW_* codes instead of shading), FEATURE_STATS (a second
-// output with the march's iteration count per pixel).
+// output with the march's iteration count per pixel), FEATURE_DEPTH_WRITE (depth of the hit, so
+// extrusions meet other geometry and each other where real geometry would).
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -11,6 +12,15 @@ in vec3 v_dpdu;
 in vec3 v_dpdv;
 
 uniform vec3 u_eye;
+
+#ifdef FEATURE_DEPTH_WRITE
+// The hit lies behind the polygon, never in front: say so (GL_ARB_conservative_depth, enabled by
+// the composer right after #version), and early depth tests still work.
+#ifdef GL_ARB_conservative_depth
+layout(depth_greater) out float gl_FragDepth;
+#endif
+uniform mat4 u_view_projection;
+#endif
 
 layout(location = 0) out vec4 frag_color;
 #ifdef FEATURE_STATS
@@ -35,6 +45,9 @@ void main() {
     int steps = 0;          // march iterations (0 without a march)
     float hit_depth = 0.0;  // 0 on the polygon, 1 at the extrusion depth
     vec2 hit_uv = v_uv;     // where the ray met the extrusion, in UV
+#ifdef FEATURE_DEPTH_WRITE
+    gl_FragDepth = gl_FragCoord.z;  // every path writes it: the polygon's own depth by default
+#endif
 #ifdef FEATURE_EXTRUSION
     // Columns: world displacement per map unit along x and y, and per unit of z (the depth,
     // into the surface). Inverting it takes the view ray into map space exactly, with the
@@ -52,6 +65,12 @@ void main() {
         steps = hit.steps;
         hit_depth = hit.p.z;
         hit_uv = hit.p.xy / u_tiles;
+#ifdef FEATURE_DEPTH_WRITE
+        // Back from map space to the world: the frame maps map units to world displacements.
+        vec3 world_hit = v_world + frame * (hit.p - vec3(v_uv * u_tiles, 0.0));
+        vec4 clip = u_view_projection * vec4(world_hit, 1.0);
+        gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, gl_FragCoord.z, 1.0);
+#endif
         if (!hit.top) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
             // it is (W gx, H gy, 0), and covectors go to world space by the transpose.

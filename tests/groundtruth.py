@@ -125,3 +125,44 @@ def texel_polygons(mask: np.ndarray) -> list[list[np.ndarray]]:
         [np.asarray(part.exterior.coords)[:-1], *(np.asarray(hole.coords)[:-1] for hole in part.interiors)]
         for part in parts
     ]
+
+
+_ID_FRAGMENT = """
+#version 330 core
+uniform float u_id;
+out vec4 color;
+void main() { color = vec4(u_id / 255.0, 0.0, 0.0, 1.0); }
+"""
+
+
+def visible_ids(meshes: list[np.ndarray], camera: Camera, size: tuple[int, int]) -> np.ndarray:
+    """Which of ``meshes`` (world-space triangle lists) is nearest at each pixel: H x W ints,
+    1-based in the order given, 0 where none is; rasterised with a depth test."""
+    ctx = get_context()
+    width, height = size
+    program = ctx.program(vertex_shader=_VERTEX, fragment_shader=_ID_FRAGMENT)
+    camera_matrix = camera.view_projection(width / height).astype(np.float32).T.tobytes()
+    program["u_view_projection"].write(camera_matrix)
+    color = ctx.renderbuffer((width, height), 4)
+    depth = ctx.depth_renderbuffer((width, height))
+    framebuffer = ctx.framebuffer(color_attachments=[color], depth_attachment=depth)
+    buffers = []
+    try:
+        framebuffer.use()
+        ctx.viewport = (0, 0, width, height)
+        framebuffer.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.disable(moderngl.CULL_FACE)
+        for number, triangles in enumerate(meshes, start=1):
+            vbo = ctx.buffer(np.ascontiguousarray(triangles, np.float32).tobytes())
+            vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")])
+            buffers += [vao, vbo]
+            program["u_id"].value = float(number)
+            vao.render(moderngl.TRIANGLES)
+        pixels = np.frombuffer(framebuffer.read(components=4), np.uint8).reshape(height, width, 4)
+    finally:
+        park_framebuffer()
+        ctx.disable(moderngl.DEPTH_TEST)
+        for resource in (*buffers, program, framebuffer, color, depth):
+            resource.release()
+    return pixels[::-1, :, 0].astype(int)

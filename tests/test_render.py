@@ -16,6 +16,7 @@ import pytest
 import extrutool
 from extrutool import builtin
 from extrutool.camera import Camera
+from extrutool.gltf_io import Primitive
 from extrutool.mesh import SurfaceMesh, surface_mesh
 from extrutool.render.programs import ProgramCache, RenderFeatures, compose
 
@@ -285,5 +286,53 @@ def test_debug_and_stats_code_is_compiled_only_when_asked():
     assert "#define FEATURE_DEBUG_VIEW" not in plain and "#define MARCH_COUNTS_STEPS" not in plain
     assert "#define FEATURE_DEBUG_VIEW 1" in debug and "#define MARCH_COUNTS_STEPS 1" in debug
     assert "#define FEATURE_STATS 1" in stats and "#define FEATURE_STATS" not in debug
+    depth = compose("surface.frag", RenderFeatures(extrusion=True, depth_write=True))
+    assert "#define FEATURE_DEPTH_WRITE 1" in depth and "GL_ARB_conservative_depth : enable" in depth
+    assert "GL_ARB_conservative_depth : enable" not in plain and "FEATURE_DEPTH_WRITE 1" not in plain
+    assert RenderFeatures(depth_write=True).canonical() == RenderFeatures()  # nothing to write without a march
     with pytest.raises(ValueError, match="unknown debug view"):
         RenderFeatures(debug_view="wireframe").canonical()
+
+
+def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, sheet, monkeypatch):
+    """A plain panel halfway down the extrusion: with the hit's depth written, walls behind it
+    hide and walls in front show, as with the real extruded solid and the same panel."""
+    from extrutool.gltf_io import Scene, load_scene
+    from extrutool.render import renderer
+
+    from .groundtruth import visible_ids
+
+    emap = sheet
+    quad = _quad_with_uvs(UPRIGHT)
+    asset = tmp_path / "quad.glb"
+    extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH, base_color=(0.9, 0.1, 0.1, 1.0)), asset)
+    extruded = load_scene(asset).primitives[0]
+    place = np.eye(4)
+    place[:3, 3] = (0.15, -0.1, -DEPTH / 2)  # halfway down the extrusion's depth
+    panel_mesh = builtin.quad(0.6, 0.6).transformed(place)
+    panel = Primitive(panel_mesh, (0.1, 0.9, 0.1, 1.0))
+    scene = Scene((extruded, panel))
+    camera = _camera(55.0, 200.0)
+
+    face = quad.indices[0]
+    frame = uv_frame(quad.positions[face], quad.uvs[face], DEPTH)
+    solid = mesh_triangles(extruded_solid(texel_polygons(emap.shape), frame))
+    truth = visible_ids([solid, panel_mesh.positions[panel_mesh.indices].reshape(-1, 3)], camera, SIZE)
+    footprint = coverage(quad.positions[quad.indices].reshape(-1, 3), camera, SIZE)
+    # Inside the quad's footprint (where the preview can draw walls), whichever the truth shows.
+    region = footprint & (truth > 0)
+
+    def shown() -> np.ndarray:  # 1 where the extrusion shows, 2 where the panel does
+        image = extrutool.preview(scene, size=SIZE, camera=camera)
+        ids = np.where(image[..., 0] > image[..., 1], 1, 2)
+        return np.where(image[..., 3] > 0, ids, 0)
+
+    with_depth = shown()
+    agreement = (with_depth[region] == truth[region]).mean()
+    assert agreement >= 0.995, agreement
+    assert ((truth == 2) & footprint).sum() > 500  # the panel really hides walls somewhere
+
+    flat = renderer.features_for
+    monkeypatch.setattr(renderer, "features_for", lambda p, s=None, *, others=False: flat(p, s, others=False))
+    without = shown()
+    assert (without[region] == truth[region]).mean() < agreement - 0.01  # the check can tell

@@ -29,17 +29,23 @@ class RenderFeatures:
     tiled: bool = False  # map repeats over the face and is not periodic: steps stop at copy edges
     debug_view: str | None = None  # one of DEBUG_VIEWS, drawn instead of the shading
     stats: bool = False  # a second output with iterations and hit depth per pixel
+    depth_write: bool = False  # the hit's depth, for scenes where extrusions meet other surfaces
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
-        return self if self.extrusion else replace(self, tiled=False)
+        return self if self.extrusion else replace(self, tiled=False, depth_write=False)
 
     def defines(self) -> dict[str, str]:
         """The ``#define`` lines this key compiles with (besides the shared constants)."""
         key = self.canonical()
-        flags = {"FEATURE_EXTRUSION": key.extrusion, "FEATURE_TILED": key.tiled, "FEATURE_STATS": key.stats}
+        flags = {
+            "FEATURE_EXTRUSION": key.extrusion,
+            "FEATURE_TILED": key.tiled,
+            "FEATURE_STATS": key.stats,
+            "FEATURE_DEPTH_WRITE": key.depth_write,
+        }
         defines = {name: "1" for name, on in flags.items() if on}
         if key.debug_view is not None:
             defines.update({f"DEBUG_VIEW_{name.upper()}": str(code) for name, code in DEBUG_VIEWS.items()})
@@ -77,8 +83,10 @@ def compose(name: str, features: RenderFeatures) -> str:
     if not version.startswith("#version"):
         raise ValueError(f"shader {name} must start with #version")
     defines = {"MAX_STEPS_LIMIT": str(MAX_STEPS_LIMIT), **features.defines()}
+    # Extension directives must precede every declaration, so they go first of all.
+    extensions = "#extension GL_ARB_conservative_depth : enable\n" if features.canonical().depth_write else ""
     lines = "".join(f"#define {key} {value}\n" for key, value in defines.items())
-    return f"{version}{newline}{lines}{body}"
+    return f"{version}{newline}{extensions}{lines}{body}"
 
 
 class ProgramCache:

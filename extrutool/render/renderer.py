@@ -40,8 +40,14 @@ class Frame:
     hit_depth: np.ndarray | None = None  # H x W, 0 on the polygon to 1 at the extrusion depth
 
 
-def features_for(primitive: Primitive, settings: RenderSettings | None = None) -> RenderFeatures:
-    """The feature key a primitive's material (and the frame's debug view and stats) call for."""
+def features_for(
+    primitive: Primitive, settings: RenderSettings | None = None, *, others: bool = False
+) -> RenderFeatures:
+    """The feature key a primitive's material (and the frame's debug view and stats) call for.
+
+    ``others``: the scene has surfaces the extrusion can meet (other primitives, or this one's
+    own faces in other planes), so the hit's depth must be written.
+    """
     frame = (
         RenderFeatures() if settings is None else RenderFeatures(debug_view=settings.debug_view, stats=settings.stats)
     )
@@ -49,7 +55,17 @@ def features_for(primitive: Primitive, settings: RenderSettings | None = None) -
     if material is None:
         return frame.canonical()
     tiled = tuple(material.tiles) != (1.0, 1.0) and not material.tileable
-    return replace(frame, extrusion=True, tiled=tiled).canonical()
+    return replace(frame, extrusion=True, tiled=tiled, depth_write=others).canonical()
+
+
+def _is_planar(primitive: Primitive) -> bool:
+    normals = primitive.mesh.normals
+    return bool(np.all(normals @ normals[0] > 0.9999))
+
+
+def meets_other_surfaces(scene: Scene, primitive: Primitive) -> bool:
+    """Whether an extrusion can meet anything but its own plane (then it writes its depth)."""
+    return len(scene.primitives) > 1 or not _is_planar(primitive)
 
 
 def program_cache(ctx: moderngl.Context) -> ProgramCache:
@@ -102,7 +118,8 @@ def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
         ctx.finish()
         started = time.perf_counter()
         for primitive in scene.primitives:
-            resources += _draw(ctx, primitive, view_projection, camera, light, settings)
+            features = features_for(primitive, settings, others=meets_other_surfaces(scene, primitive))
+            resources += _draw(ctx, primitive, features, view_projection, camera, light)
         ctx.finish()
         frame_ms = (time.perf_counter() - started) * 1000.0
         pixels = framebuffer.read(components=4, dtype="f1")
@@ -125,12 +142,11 @@ def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
 def _draw(
     ctx: moderngl.Context,
     primitive: Primitive,
+    features: RenderFeatures,
     view_projection: np.ndarray,
     camera: Camera,
     light: np.ndarray,
-    settings: RenderSettings,
 ) -> list:
-    features = features_for(primitive, settings)
     program = program_cache(ctx).get(features)
     vbo = ctx.buffer(_vertex_data(primitive))
     ibo = ctx.buffer(np.ascontiguousarray(primitive.mesh.indices, np.uint32).tobytes())
