@@ -24,13 +24,13 @@ _os.environ.setdefault(
 
 from .apply import apply
 from .bake import bake, shape_mask
-from .camera import Camera, frame_bounds
+from .camera import Camera, frame_bounds, orbit
 from .errors import ExtrutoolError, ExtrutoolWarning, InputError, UsageError
 from .extrusion_map import ExtrusionMap, load_map, save_map
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene, save_asset
 from .material import ExtrusionMaterial
 from .mesh import SurfaceMesh, load_mesh, surface_mesh
-from .preview import PreviewStats, preview, preview_stats
+from .preview import PreviewStats, contact_sheet, preview, preview_stats, preview_views
 
 __all__ = [
     "Camera",
@@ -47,12 +47,15 @@ __all__ = [
     "apply",
     "asset_to_glb",
     "bake",
+    "contact_sheet",
     "frame_bounds",
     "load_map",
     "load_mesh",
     "load_scene",
+    "orbit",
     "preview",
     "preview_stats",
+    "preview_views",
     "save_asset",
     "save_map",
     "shape_mask",

@@ -7,6 +7,7 @@ numpy arrays, transposed on upload by the renderer.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -94,6 +95,67 @@ class Camera:
         return replace(
             self, near=self.near if self.near is not None else near, far=self.far if self.far is not None else far
         )
+
+
+def load_cameras(path: str | os.PathLike[str]) -> dict[str, Camera]:
+    """Named cameras from a JSON file: ``{"front": {"eye": [x, y, z], "target": [x, y, z],
+    "up": [x, y, z], "fov": degrees}, ...}`` (``up`` and ``fov`` optional)."""
+    import json
+
+    from .errors import InputError
+    from .fileio import readable_file
+
+    p = readable_file(path)
+    try:
+        data = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as error:
+        raise InputError(f"not a JSON camera list ({str(error).splitlines()[0][:120]})", p) from None
+    if not isinstance(data, dict) or not data:
+        raise InputError('cameras must be a JSON object of named views: {"front": {"eye": [...], ...}}', p)
+    cameras = {}
+    for name, view in data.items():
+        if not isinstance(view, dict) or not {"eye", "target"} <= view.keys():
+            raise InputError(f"camera {name!r} must be an object with eye and target", p)
+        try:
+            eye, target = (tuple(float(v) for v in view[key]) for key in ("eye", "target"))
+            up = tuple(float(v) for v in view.get("up", DEFAULT_UP))
+            fov = float(view.get("fov", DEFAULT_FOV_DEG))
+            if not len(eye) == len(target) == len(up) == 3:
+                raise ValueError("eye, target and up need three numbers each")
+            cameras[str(name)] = Camera(eye, target, up, fov)  # type: ignore[arg-type]
+        except (KeyError, TypeError, ValueError, UsageError) as error:
+            raise InputError(f"camera {name!r}: {error}", p) from None
+    return cameras
+
+
+def orbit(
+    bounds: np.ndarray,
+    count: int,
+    aspect: float = 1.0,
+    *,
+    elevation_deg: float = 30.0,
+    fov_deg: float = DEFAULT_FOV_DEG,
+) -> dict[str, Camera]:
+    """``count`` cameras evenly round the box ``bounds`` (2 x 3), each framing all of it, named
+    ``orbit-000``...; the first looks from the default three-quarter direction's azimuth."""
+    if not 1 <= count <= 360:
+        raise UsageError(f"an orbit has 1 to 360 views, not {count}")
+    centre = bounds.mean(axis=0)
+    radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-6)
+    half_fov = math.radians(fov_deg) / 2.0
+    half_fov = min(half_fov, math.atan(math.tan(half_fov) * aspect))
+    distance = radius / math.sin(half_fov)
+    start = math.atan2(DEFAULT_VIEW_DIRECTION[0], DEFAULT_VIEW_DIRECTION[2])
+    elevation = math.radians(elevation_deg)
+    cameras = {}
+    for number in range(count):
+        azimuth = start + 2.0 * math.pi * number / count
+        direction = np.array(
+            [math.sin(azimuth) * math.cos(elevation), math.sin(elevation), math.cos(azimuth) * math.cos(elevation)]
+        )
+        eye = centre + direction * distance
+        cameras[f"orbit-{number:03d}"] = Camera(tuple(map(float, eye)), tuple(map(float, centre)), DEFAULT_UP, fov_deg)
+    return cameras
 
 
 def frame_bounds(

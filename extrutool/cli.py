@@ -100,6 +100,9 @@ _steps = _bounded(int, lambda v: 1 <= v <= MAX_STEPS_LIMIT, f"must be between 1 
 _fraction = _bounded(float, lambda v: 0.0 <= v < 1.0, "must be in [0, 1)")
 
 
+_view_count = _bounded(int, lambda v: 1 <= v <= 360, "must be between 1 and 360")
+
+
 def _require_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
     if path.suffix.lower() not in suffixes:
         raise UsageError(f"output must be a {' or '.join(suffixes)} file", path)
@@ -140,6 +143,9 @@ def _run_preview(args: argparse.Namespace) -> None:
         raise UsageError(
             "preview renders glTF: give a .glb or .gltf file (make one with 'extrutool apply')", args.asset
         )
+    if args.orbit is not None or args.cameras is not None:
+        _run_views(args, output)
+        return
     view = {"size": args.size, "eye": args.eye, "target": args.target, "up": args.up, "fov_deg": args.fov}
     options = {**view, "light": args.light, "debug": args.debug}  # the camera checks its own values
     if args.stats:
@@ -150,6 +156,27 @@ def _run_preview(args: argparse.Namespace) -> None:
     write_image(pixels, output)
     if args.stats:
         print(json.dumps({"image": str(output), **measured.as_dict()}))
+
+
+def _run_views(args: argparse.Namespace, output: Path) -> None:
+    """Several views in one call: one image per view (OUT-NAME.png), or one contact sheet."""
+    from .camera import load_cameras
+    from .images import write_image
+    from .preview import contact_sheet, preview_views
+
+    if args.stats or args.eye is not None or args.target is not None:
+        raise UsageError("--orbit and --cameras choose the views themselves: drop --eye, --target and --stats")
+    cameras = load_cameras(args.cameras) if args.cameras is not None else None
+    views = preview_views(
+        args.asset, cameras, orbit=args.orbit, size=args.size, fov_deg=args.fov, light=args.light, debug=args.debug
+    )
+    if args.sheet:
+        write_image(contact_sheet(views), output)
+        print(f"wrote {output} ({len(views)} views)")
+        return
+    for name, image in views.items():
+        write_image(image, output.with_name(f"{output.stem}-{name}{output.suffix}"))
+    print(f"wrote {len(views)} views: {output.stem}-{{{','.join(views)}}}{output.suffix}")
 
 
 def _run_bench(args: argparse.Namespace) -> None:
@@ -270,6 +297,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="draw a debug view instead of the shading: iterations (march steps as a heat map), normals, "
         "depth (0 on the polygon, 1 at the extrusion depth), uv",
     )
+    views = preview.add_mutually_exclusive_group()
+    views.add_argument(
+        "--orbit", type=_view_count, metavar="N", help="N views round the asset (OUT-orbit-000.png, ...)"
+    )
+    views.add_argument(
+        "--cameras", metavar="FILE.json", help='named views: {"front": {"eye": [x,y,z], "target": [x,y,z]}, ...}'
+    )
+    preview.add_argument("--sheet", action="store_true", help="with --orbit or --cameras: one contact sheet at OUT.png")
     preview.add_argument(
         "--stats",
         action="store_true",

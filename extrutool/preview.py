@@ -6,14 +6,17 @@ The renderer always reads glTF, so what it shows is what was shipped: an in-memo
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .camera import DEFAULT_FOV_DEG, DEFAULT_UP, Camera, frame_bounds
+from .camera import orbit as orbit_cameras
 from .errors import UsageError
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene
 from .images import MAX_IMAGE_SIDE
@@ -78,6 +81,44 @@ class PreviewStats:
             "max_iterations": self.max_iterations,
             "frame_ms": round(self.frame_ms, 3),
         }
+
+
+def preview_views(
+    asset: Scene | ExtrudedAsset | str | os.PathLike[str],
+    cameras: Mapping[str, Camera] | None = None,
+    *,
+    orbit: int | None = None,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    fov_deg: float = DEFAULT_FOV_DEG,
+    light: Vector | None = None,
+    debug: str | None = None,
+) -> dict[str, np.ndarray]:
+    """Render several views of one asset (loaded once, one GL context): named ``cameras``, or an
+    ``orbit`` of that many views round it. Returns the images by view name, in order."""
+    if (cameras is None) == (orbit is None):
+        raise UsageError("give either named cameras or an orbit count")
+    scene = as_scene(asset)
+    if orbit is not None:
+        cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=fov_deg)
+    return {
+        name: _render(scene, size, camera, None, None, DEFAULT_UP, fov_deg, light, debug, False).image
+        for name, camera in cameras.items()
+    }
+
+
+def contact_sheet(images: Mapping[str, np.ndarray], columns: int | None = None) -> np.ndarray:
+    """The views side by side in a grid (row-major, in order), transparent between them."""
+    tiles = list(images.values())
+    if not tiles:
+        raise UsageError("a contact sheet needs at least one view")
+    height, width = tiles[0].shape[:2]
+    columns = columns or math.ceil(math.sqrt(len(tiles)))
+    rows = math.ceil(len(tiles) / columns)
+    sheet = np.zeros((rows * height, columns * width, 4), np.uint8)
+    for number, tile in enumerate(tiles):
+        row, column = divmod(number, columns)
+        sheet[row * height : (row + 1) * height, column * width : (column + 1) * width] = tile
+    return sheet
 
 
 def _render(

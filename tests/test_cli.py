@@ -250,3 +250,36 @@ def test_preview_stats_and_debug_from_the_command_line(files, tmp_path, capfd, g
     debug = tmp_path / "d.png"
     assert _run(["preview", str(files / "quad.glb"), "-o", str(debug), "--debug", "normals"], capfd)[0] == 0
     assert _run(["preview", str(files / "quad.glb"), "-o", str(debug), "--debug", "wireframe"], capfd)[0] == 2
+
+
+def test_orbit_and_named_cameras_from_the_command_line(files, tmp_path, capfd, gl):
+    import json
+
+    output = tmp_path / "view.png"
+    assert (
+        _run(["preview", str(files / "quad.glb"), "-o", str(output), "--orbit", "3", "--size", "48x48"], capfd)[0] == 0
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"view-orbit-00{k}.png" for k in range(3)]
+    cameras = tmp_path / "cameras.json"
+    cameras.write_text(
+        json.dumps({"front": {"eye": [0, 0, 2], "target": [0, 0, 0]}, "side": {"eye": [2, 0, 1], "target": [0, 0, 0]}})
+    )
+    sheet = tmp_path / "sheet.png"
+    argv = [
+        "preview",
+        str(files / "quad.glb"),
+        "-o",
+        str(sheet),
+        "--cameras",
+        str(cameras),
+        "--sheet",
+        "--size",
+        "48x40",
+    ]
+    assert _run(argv, capfd)[0] == 0
+    assert extrutool.images.read_image(sheet).pixels.shape == (40, 96, 4)
+    cameras.write_text(json.dumps({"front": {"eye": [0, 0]}}))
+    status, _, err = _run(argv, capfd)
+    assert status == 1 and err.strip().splitlines() == [
+        f"extrutool: error: {cameras}: camera 'front' must be an object with eye and target"
+    ]

@@ -336,3 +336,21 @@ def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, 
     monkeypatch.setattr(renderer, "features_for", lambda p, s=None, *, others=False: flat(p, s, others=False))
     without = shown()
     assert (without[region] == truth[region]).mean() < agreement - 0.01  # the check can tell
+
+
+def test_several_views_in_one_call(gl, tmp_path, sheet):
+    emap = sheet
+    path = tmp_path / "crate.glb"
+    extrutool.save_asset(extrutool.apply(builtin.box(), emap, depth=DEPTH), path)
+    views = extrutool.preview_views(path, orbit=4, size=(96, 80))
+    assert list(views) == ["orbit-000", "orbit-001", "orbit-002", "orbit-003"]
+    images = list(views.values())
+    assert all(image.shape == (80, 96, 4) and (image[..., 3] > 0).mean() > 0.1 for image in images)
+    assert len({image.tobytes() for image in images}) == 4  # four different sides
+    # Each view is exactly what a single preview with that camera gives.
+    cameras = extrutool.orbit(extrutool.load_scene(path).bounds, 4, 96 / 80)
+    single = extrutool.preview(path, size=(96, 80), camera=cameras["orbit-002"])
+    assert single.tobytes() == views["orbit-002"].tobytes()
+    sheet_image = extrutool.contact_sheet(views)
+    assert sheet_image.shape == (160, 192, 4)
+    assert sheet_image[80:, 96:].tobytes() == views["orbit-003"].tobytes()
