@@ -354,3 +354,110 @@ def test_several_views_in_one_call(gl, tmp_path, sheet):
     sheet_image = extrutool.contact_sheet(views)
     assert sheet_image.shape == (160, 192, 4)
     assert sheet_image[80:, 96:].tobytes() == views["orbit-003"].tobytes()
+
+
+def _stats_and_truth(tmp_path, mesh, emap, camera, *, tiles=(1, 1), depth=DEPTH, max_steps=None):
+    """Render with stats, and the texel-exact truth, for the stability cases below."""
+    path = tmp_path / "case.glb"
+    options = {} if max_steps is None else {"max_steps": max_steps}
+    extrutool.save_asset(extrutool.apply(mesh, emap, depth=depth, tiles=tiles, **options), path)
+    stats = extrutool.preview_stats(path, size=SIZE, camera=camera)
+    face = mesh.indices[0]
+    frame = uv_frame(mesh.positions[face], mesh.uvs[face], depth)
+    footprint = coverage(mesh.positions[mesh.indices].reshape(-1, 3), camera, SIZE)
+    truth = coverage(mesh_triangles(extruded_solid(tiled(texel_polygons(emap.shape), tiles), frame)), camera, SIZE)
+    return stats, truth & footprint, footprint
+
+
+@pytest.mark.parametrize("tiles", [1, 2, 7, 16, 64])
+def test_maps_tiled_1_to_64_times(gl, tmp_path, tiles):
+    mask = np.zeros((32, 32), bool)
+    mask[6:22, 8:26] = True
+    mask[26:28, :] = True
+    emap = extrutool.bake(mask)
+    stats, truth, footprint = _stats_and_truth(
+        tmp_path, _quad_with_uvs(UPRIGHT, 2.0, 1.0), emap, _camera(50.0, 30.0, 3.0), tiles=(tiles, tiles)
+    )
+    _assert_sane(stats.image, footprint)
+    assert stats.max_iterations <= 64
+    assert iou(stats.image[..., 3] > 0, truth) >= IOU_TARGET
+
+
+@pytest.mark.parametrize("case", ["full", "one-texel", "one-texel-line"])
+def test_degenerate_shapes(gl, tmp_path, case):
+    mask = np.zeros((64, 64), bool)
+    if case == "full":
+        mask[:] = True
+    elif case == "one-texel":
+        mask[30, 33] = True
+    else:
+        mask[31, 4:60] = True
+    with __import__("warnings").catch_warnings():
+        __import__("warnings").simplefilter("ignore")
+        emap = extrutool.bake(mask)
+    stats, truth, footprint = _stats_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, _camera(40.0, 70.0, 1.2))
+    _assert_sane(stats.image, footprint)
+    assert stats.max_iterations <= 64
+    hit = stats.image[..., 3] > 0
+    assert iou(hit, truth) >= (IOU_TARGET if case == "full" else 0.9)  # a single texel is a few pixels
+    assert hit.any()
+
+
+def test_empty_map_shows_nothing(gl, tmp_path):
+    """A map with no shape (built directly: bake refuses one) renders no pixel and no NaN."""
+    from extrutool.extrusion_map import ExtrusionMap
+
+    empty = ExtrusionMap(
+        np.zeros((16, 16), bool), np.full((16, 16), 64.0, np.float32), np.tile(np.float32([1, 0]), (16, 16, 1)), 64.0
+    )
+    path = tmp_path / "empty.glb"
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), empty, depth=DEPTH), path)
+    stats = extrutool.preview_stats(path, size=SIZE, camera=_camera(45.0))
+    assert stats.covered_pixels == 0
+
+
+@pytest.mark.parametrize("depth", [1e-6, 1e-3, 1.0, 1e3])
+def test_depths_from_a_micron_to_a_kilometre(gl, tmp_path, sheet, depth):
+    emap = sheet
+    camera = (
+        _camera(45.0, 30.0)
+        if depth < 10
+        else Camera((1.2, 0.8, 1.5), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0, 0.1, 5000.0)
+    )
+    stats, truth, footprint = _stats_and_truth(tmp_path, _quad_with_uvs(UPRIGHT), emap, camera, depth=depth)
+    _assert_sane(stats.image, footprint)
+    assert stats.max_iterations <= 64
+    assert iou(stats.image[..., 3] > 0, truth) >= IOU_TARGET
+
+
+def test_degenerate_uv_triangle_among_good_ones(gl, tmp_path, sheet):
+    """One triangle of a strip has zero-area UVs: it draws as the plain surface, its neighbours
+    still extrude, nothing is NaN."""
+    emap = sheet
+    positions = np.array([(-1, 0.5, 0), (0, 0.5, 0), (0, -0.5, 0), (-1, -0.5, 0), (1, 0.5, 0), (1, -0.5, 0)], float)
+    uvs = np.array([(0, 0), (1, 0), (1, 1), (0, 1), (0.5, 0.5), (0.5, 0.5)], float)
+    indices = np.array([(0, 3, 2), (0, 2, 1), (1, 2, 5), (1, 5, 4)])
+    mesh = surface_mesh(positions, indices, uvs, np.tile((0.0, 0.0, 1.0), (6, 1)), "strip")
+    path = tmp_path / "strip.glb"
+    extrutool.save_asset(extrutool.apply(mesh, emap, depth=DEPTH), path)
+    camera = _camera(35.0, 60.0, 3.0)
+    image = extrutool.preview(path, size=SIZE, camera=camera)
+    _assert_sane(image, coverage(positions[indices].reshape(-1, 3), camera, SIZE))
+    good = coverage(positions[indices[:2]].reshape(-1, 3), camera, SIZE)
+    hit = image[..., 3] > 0
+    assert 0.1 < hit[good].mean() < 0.9  # the good quad extrudes: some of it is see-through
+
+
+def test_quad_far_from_the_origin(gl, tmp_path, sheet):
+    """1e4 scene units away: float32 positions keep about a millimetre; the march, which works
+    relative to the fragment, must stay as exact as at the origin."""
+    emap = sheet
+    offset = np.array([1e4, -1e4, 1e4])
+    place = np.eye(4)
+    place[:3, 3] = offset
+    mesh = _quad_with_uvs(UPRIGHT).transformed(place)
+    near = _camera(50.0, 30.0)
+    camera = Camera(tuple(np.add(near.eye, offset)), tuple(offset), near.up, near.fov_deg, 0.1, 10.0)
+    stats, truth, footprint = _stats_and_truth(tmp_path, mesh, emap, camera)
+    _assert_sane(stats.image, footprint)
+    assert iou(stats.image[..., 3] > 0, truth) >= 0.99
