@@ -19,14 +19,16 @@ def apply(
     depth: float,
     tiles: tuple[float, float] = (1.0, 1.0),
     max_steps: int = DEFAULT_MAX_STEPS,
+    outward: float = 0.0,
     base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR,
     name: str = "extrusion",
 ) -> ExtrudedAsset:
     """Give every triangle of ``mesh`` the extrusion material made from ``extrusion_map``.
 
     ``depth`` is in scene units (metres). ``tiles`` repeats the map (u, v) times over the unit
-    UV square. Paths are loaded with :func:`~extrutool.mesh.load_mesh` and
-    :func:`~extrutool.extrusion_map.load_map`.
+    UV square. ``outward`` (texels, paper section 4.3) moves the walls out to the level set at
+    that distance from the shape, rounding its convex corners. Paths are loaded with
+    :func:`~extrutool.mesh.load_mesh` and :func:`~extrutool.extrusion_map.load_map`.
     """
     if len(base_color) != 4 or not all(0.0 <= float(c) <= 1.0 for c in base_color):
         raise UsageError(f"base colour must be 4 components (RGBA) in [0, 1], got {tuple(base_color)}")
@@ -40,6 +42,7 @@ def apply(
         tileable=emap.tileable,
         max_steps=int(max_steps),
         distance_method=emap.distance_method,
+        outward=float(outward),
     )
     return ExtrudedAsset(meshes=meshes, extrusion_map=emap, material=material, base_color=tuple(base_color), name=name)
 

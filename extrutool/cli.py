@@ -96,6 +96,7 @@ def _bounded(
 
 
 _positive = _bounded(float, lambda v: math.isfinite(v) and v > 0, "must be a positive number")
+_non_negative = _bounded(float, lambda v: math.isfinite(v) and v >= 0, "must be zero or a positive number")
 _steps = _bounded(int, lambda v: 1 <= v <= MAX_STEPS_LIMIT, f"must be between 1 and {MAX_STEPS_LIMIT}")
 _fraction = _bounded(float, lambda v: 0.0 <= v < 1.0, "must be in [0, 1)")
 
@@ -128,7 +129,15 @@ def _run_apply(args: argparse.Namespace) -> None:
     _require_suffix(output, (".glb",))
     color = (*args.color, 1.0)
     save_asset(
-        apply(args.mesh, args.map, depth=args.depth, tiles=args.tiles, max_steps=args.max_steps, base_color=color),
+        apply(
+            args.mesh,
+            args.map,
+            depth=args.depth,
+            tiles=args.tiles,
+            max_steps=args.max_steps,
+            outward=args.outward,
+            base_color=color,
+        ),
         output,
     )
 
@@ -245,6 +254,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=(1.0, 1.0),
         metavar="U,V",
         help="map repetitions over the UV square (default 1,1)",
+    )
+    apply.add_argument(
+        "--outward",
+        type=_non_negative,
+        default=0.0,
+        metavar="E",
+        help="outward extrusion (paper 4.3): walls at E texels from the shape, convex corners rounded (default 0)",
     )
     apply.add_argument(
         "--max-steps",

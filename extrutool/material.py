@@ -44,6 +44,7 @@ class ExtrusionMaterial:
     max_steps: int = DEFAULT_MAX_STEPS
     distance_method: str = "exact"
     tex_coord: int = 0
+    outward: float = 0.0  # texels: the wall is the level set at this distance from the shape
 
     def __post_init__(self) -> None:
         problem = _check(self)
@@ -62,6 +63,7 @@ class ExtrusionMaterial:
             "tiles": [float(self.tiles[0]), float(self.tiles[1])],
             "tileable": bool(self.tileable),
             "maxSteps": int(self.max_steps),
+            "outward": float(self.outward),
         }
 
 
@@ -78,6 +80,9 @@ def _check(material: ExtrusionMaterial) -> str | None:
         return f"mapSize must be two positive integers, got {material.map_size}"
     if material.tex_coord < 0:
         return f"texCoord must be >= 0, got {material.tex_coord}"
+    if not (_finite(material.outward) and 0.0 <= material.outward < material.max_distance):
+        limit = f"{material.max_distance:g}"
+        return f"outward must be at least 0 and below maxDistance ({limit} texels), got {material.outward}"
     if material.distance_method not in DISTANCE_METHODS:
         return f"distanceMethod must be one of {', '.join(DISTANCE_METHODS)}, got {material.distance_method!r}"
     return None
@@ -108,7 +113,17 @@ def material_from_extras(
                 f"schema version {version} is newer than this extrutool reads ({SCHEMA_VERSION}); upgrade extrutool"
             )
         raise fail(f"unsupported schema version {version!r} (this extrutool reads {SCHEMA_VERSION})")
-    required = ("extrusionMap", "depth", "maxDistance", "mapSize", "distanceMethod", "tiles", "tileable", "maxSteps")
+    required = (
+        "extrusionMap",
+        "depth",
+        "maxDistance",
+        "mapSize",
+        "distanceMethod",
+        "tiles",
+        "tileable",
+        "maxSteps",
+        "outward",
+    )
     missing = [key for key in required if key not in data]
     if missing:
         raise fail(f"missing field(s) {', '.join(missing)}")
@@ -127,7 +142,7 @@ def material_from_extras(
         raise fail("tileable must be true or false")
     if not _is_index(data["maxSteps"]):
         raise fail("maxSteps must be an integer")
-    for key in ("depth", "maxDistance"):
+    for key in ("depth", "maxDistance", "outward"):
         if not _finite(data[key]):
             raise fail(f"{key} must be a number")
     try:
@@ -140,6 +155,7 @@ def material_from_extras(
             max_steps=int(data["maxSteps"]),
             distance_method=str(data["distanceMethod"]),
             tex_coord=int(tex_coord),
+            outward=float(data["outward"]),
         )
     except UsageError as error:
         raise fail(error.message) from None

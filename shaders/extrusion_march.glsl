@@ -20,6 +20,7 @@
 // Every loop has a compile-time bound; samples use explicit LOD (no derivatives in loops).
 
 uniform sampler2D u_map_nearest;  // the extrusion map, nearest filtering: shape and distance
+uniform sampler2D u_map_linear;   // the same map, bilinear: wall normals (and outward distances)
 uniform vec2 u_map_size;          // W, H in texels
 uniform float u_max_distance;     // texels that B = 1 stands for
 uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
@@ -29,6 +30,20 @@ const float HALF_DIAGONAL = 0.70710678;
 const float ACCEPT_TEXELS = 2.0;
 const int REFINE_STEPS = 10;
 const float HUGE = 1e30;
+
+#ifdef FEATURE_OUTWARD
+// Outward extrusion (paper 4.3): the solid is where the bilinearly filtered distance is at most
+// u_outward texels, a smooth level set with rounded convex corners. A bilinear field of
+// 1-Lipschitz samples changes by at most sqrt(2) per texel, so level / sqrt(2) is a safe step;
+// the predicate varies inside a texel, so the minimum step is a quarter texel, not a texel exit.
+uniform float u_outward;
+const float SQRT2 = 1.41421356;
+const float MIN_OUTWARD_STEP = 0.25;
+
+float outward_level(vec2 p, vec2 sample_limit) {
+    return textureLod(u_map_linear, min(p, sample_limit), 0.0).b * u_max_distance - u_outward;
+}
+#endif
 
 struct MarchHit {
     bool found;
@@ -74,18 +89,28 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         hit.steps = i + 1;
 #endif
         vec3 p = origin + s * ray;
+#ifdef FEATURE_OUTWARD
+        d = outward_level(p.xy, sample_limit);
+        bool inside = d <= 0.0;
+#else
         vec4 texel = map_at(p.xy, sample_limit);
-        if (texel.a >= 0.5) {
+        bool inside = texel.a >= 0.5;
+        d = texel.b * u_max_distance;
+#endif
+        if (inside) {
             hit.found = true;
             hit.top = (i == 0);
             exhausted = false;
             break;
         }
         s_outside = s;
-        d = texel.b * u_max_distance;
         vec2 texel_position = p.xy * u_map_size;
+#ifdef FEATURE_OUTWARD
+        float safe = d / SQRT2;
+#else
         float off_centre = length(texel_position - (floor(texel_position) + 0.5));
         float safe = d - off_centre - HALF_DIAGONAL - u_distance_slack;
+#endif
         if (s >= s_end) {
             exhausted = false;  // left the volume
             break;
@@ -105,9 +130,13 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
             s = min(s_limit + nudge, s_end);  // this copy is empty along the ray: on to the next
             continue;
         }
+#ifdef FEATURE_OUTWARD
+        float least = MIN_OUTWARD_STEP / speed;
+#else
         vec2 texel_lo = floor(texel_position);
-        float leave_texel = box_exit(texel_position, ray.xy * u_map_size, texel_lo, texel_lo + 1.0) + nudge;
-        s = min(s + max(safe / speed, leave_texel), min(s_limit + nudge, s_end));
+        float least = box_exit(texel_position, ray.xy * u_map_size, texel_lo, texel_lo + 1.0) + nudge;
+#endif
+        s = min(s + max(safe / speed, least), min(s_limit + nudge, s_end));
     }
 
     if (!hit.found) {
@@ -126,7 +155,12 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
     float s_inside = s;
     for (int k = 0; k < REFINE_STEPS; ++k) {
         float mid = 0.5 * (s_outside + s_inside);
-        if (map_at((origin + mid * ray).xy, sample_limit).a >= 0.5) {
+#ifdef FEATURE_OUTWARD
+        bool mid_inside = outward_level((origin + mid * ray).xy, sample_limit) <= 0.0;
+#else
+        bool mid_inside = map_at((origin + mid * ray).xy, sample_limit).a >= 0.5;
+#endif
+        if (mid_inside) {
             s_inside = mid;
         } else {
             s_outside = mid;

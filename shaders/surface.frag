@@ -35,7 +35,6 @@ layout(location = 1) out vec4 frag_stats;  // x: march iterations, y: hit depth 
 #ifdef FEATURE_EXTRUSION
 #include "extrusion_march.glsl"
 
-uniform sampler2D u_map_linear;  // the same map, bilinear: the gradient for wall normals
 uniform float u_depth;           // extrusion depth in scene units
 uniform vec2 u_tiles;            // map repetitions over the unit UV square
 #endif

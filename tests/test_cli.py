@@ -127,6 +127,16 @@ BAD = [
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth -0.1", 2, "--depth: must be a positive number"),
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth nan", 2, "--depth: must be a positive number"),
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --tiles 0,1", 2, "--tiles"),
+    (
+        "apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --outward -2",
+        2,
+        "--outward: must be zero or a positive",
+    ),
+    (
+        "apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --outward 500",
+        2,
+        "outward must be at least 0 and below maxDistance",
+    ),
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.gltf --depth 0.1", 2, "must be a .glb file"),
     ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --color 2,2,2", 2, "--color: invalid colour"),
     ("preview {f}/missing.glb -o {o}.png", 1, "missing.glb: no such file"),

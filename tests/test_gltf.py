@@ -97,6 +97,9 @@ def _extras(asset) -> dict:
         (lambda d: d.update(maxSteps=100000), "maxSteps must be between"),
         (lambda d: d["extrusionMap"].update(index=-1), "texture index"),
         (lambda d: d.update(tileable="yes"), "tileable"),
+        (lambda d: d.update(outward=-1.0), "outward must be at least 0"),
+        (lambda d: d.update(outward=1e6), "below maxDistance"),
+        (lambda d: d.pop("outward"), "missing field"),
     ],
 )
 def test_extras_are_validated_on_read(emap, change, message):

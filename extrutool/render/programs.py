@@ -30,12 +30,13 @@ class RenderFeatures:
     debug_view: str | None = None  # one of DEBUG_VIEWS, drawn instead of the shading
     stats: bool = False  # a second output with iterations and hit depth per pixel
     depth_write: bool = False  # the hit's depth, for scenes where extrusions meet other surfaces
+    outward: bool = False  # walls on a level set of the distance (paper 4.3), not the shape's edge
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
-        return self if self.extrusion else replace(self, tiled=False, depth_write=False)
+        return self if self.extrusion else replace(self, tiled=False, depth_write=False, outward=False)
 
     def defines(self) -> dict[str, str]:
         """The ``#define`` lines this key compiles with (besides the shared constants)."""
@@ -45,6 +46,7 @@ class RenderFeatures:
             "FEATURE_TILED": key.tiled,
             "FEATURE_STATS": key.stats,
             "FEATURE_DEPTH_WRITE": key.depth_write,
+            "FEATURE_OUTWARD": key.outward,
         }
         defines = {name: "1" for name, on in flags.items() if on}
         if key.debug_view is not None:

@@ -55,7 +55,7 @@ def features_for(
     if material is None:
         return frame.canonical()
     tiled = tuple(material.tiles) != (1.0, 1.0) and not material.tileable
-    return replace(frame, extrusion=True, tiled=tiled, depth_write=others).canonical()
+    return replace(frame, extrusion=True, tiled=tiled, depth_write=others, outward=material.outward > 0).canonical()
 
 
 def _is_planar(primitive: Primitive) -> bool:
@@ -178,6 +178,7 @@ def _draw(
         _set(program, "u_depth", float(material.depth))
         _set(program, "u_max_steps", int(material.max_steps))
         _set(program, "u_distance_slack", float(DISTANCE_SLACK[material.distance_method]))
+        _set(program, "u_outward", float(material.outward))
         _set(program, "u_tiles", tuple(map(float, material.tiles)))
     if primitive.double_sided:
         ctx.disable(moderngl.CULL_FACE)
