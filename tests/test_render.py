@@ -486,7 +486,9 @@ def _grown_shape(mask: np.ndarray, reach: float) -> list[list[np.ndarray]]:
     shape = shapely.union_all(
         [shapely.MultiPolygon([shapely.Polygon(ring[0], ring[1:]) for ring in texel_polygons(mask)])]
     )
-    grown = shapely.union_all([*pieces, shape])
+    # Drop the near-collinear vertices the disks leave along straight edges (a fiftieth of a
+    # texel): earcut's triangulation of the cap loses slivers along such runs.
+    grown = shapely.union_all([*pieces, shape]).simplify(0.02 / max(width, height))
     parts = list(getattr(grown, "geoms", [grown]))
     return [[np.asarray(p.exterior.coords)[:-1], *(np.asarray(h.coords)[:-1] for h in p.interiors)] for p in parts]
 
@@ -506,17 +508,41 @@ def test_outward_extrusion_matches_the_grown_shape(gl, tmp_path, reach):
     face = quad.indices[0]
     frame = uv_frame(quad.positions[face], quad.uvs[face], DEPTH)
     solid = mesh_triangles(extruded_solid(_grown_shape(mask, reach), frame))
-    for theta, phi in ((0.0, 0.0), (45.0, 30.0), (70.0, 200.0)):
-        camera = _camera(theta, phi, 1.8)
+    # The shipped map is 8-bit: its floored distances put the level set up to 16/255 texel
+    # outside the exact one, worth about half a percent of IoU here (measured 0.992-0.999).
+    # From straight above, the image is turned 20 degrees about the view: with the quad's axes
+    # on the pixel grid, that offset flips whole rows of pixels along straight walls.
+    turned = Camera((0.0, 0.0, 1.8), (0.0, 0.0, 0.0), (math.sin(0.35), math.cos(0.35), 0.0), 40.0, 0.1, 10.0)
+    for camera in (turned, _camera(45.0, 30.0, 1.8), _camera(70.0, 200.0, 1.8)):
         image = extrutool.preview(path, size=SIZE, camera=camera)
         footprint = coverage(quad.positions[quad.indices].reshape(-1, 3), camera, SIZE)
         _assert_sane(image, footprint)
         truth = coverage(solid, camera, SIZE) & footprint
-        # Measured: 0.996-0.999 at reach 3, 0.997 at reach 8 from 45 and 70 degrees; from
-        # straight above at reach 8 the preview shows a one-pixel line too many along the bar's
-        # long edges (IoU 0.978), which grows with the reach and is not yet explained.
-        target = 0.97 if (reach > 5 and theta == 0.0) else 0.995
-        assert iou(image[..., 3] > 0, truth) >= target, (reach, theta, iou(image[..., 3] > 0, truth))
+        assert iou(image[..., 3] > 0, truth) >= 0.99, (reach, camera.eye, iou(image[..., 3] > 0, truth))
     grown = extrutool.preview(path, size=SIZE, camera=_camera(0.0))[..., 3] > 0
     extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH), path)
     assert grown.sum() > 1.3 * (extrutool.preview(path, size=SIZE, camera=_camera(0.0))[..., 3] > 0).sum()
+
+
+@pytest.mark.parametrize("outward", [0.0, 4.0])
+def test_march_agrees_with_a_dense_cpu_ray_cast(gl, tmp_path, outward):
+    """The shader's sphere tracing against brute-force sampling of the same shipped map."""
+    from .reference import cast_coverage
+
+    mask = np.zeros((96, 96), bool)
+    mask[20:50, 14:44] = True
+    mask[70:73, 10:86] = True
+    mask[30:60, 66:69] = True
+    emap = extrutool.bake(mask, max_distance=16.0)
+    quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
+    path = tmp_path / "cast.glb"
+    extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH, outward=outward), path)
+    for theta, phi in ((30.0, 20.0), (65.0, 250.0)):
+        camera = _camera(theta, phi, 3.0)
+        rendered = extrutool.preview(path, size=SIZE, camera=camera)[..., 3] > 0
+        reference = cast_coverage(emap.to_rgba(8), 16.0, (2.0, 1.0), DEPTH, camera, SIZE, outward=outward)
+        assert reference.sum() > 1000
+        # Outward walls lie on a bilinearly filtered level set, and the rasteriser's filtering
+        # arithmetic (fixed point on llvmpipe) is not the reference's float64: 0.997 measured.
+        target = 0.998 if outward == 0 else 0.995
+        assert iou(rendered, reference) >= target, (outward, theta, iou(rendered, reference))

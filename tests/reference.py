@@ -1,0 +1,68 @@
+"""A CPU reference for the march: rays cast through the stored map in numpy, sampled densely.
+
+It reads the same 8-bit map the preview ships, but finds hits by brute force (hundreds of
+samples per ray through the extrusion's depth) instead of sphere tracing, so it checks the
+shader's stepping, exits and refinement against the field they are meant to trace. Planar
+quads in the XY plane facing +Z with upright UVs (``builtin.quad``) only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from extrutool.camera import Camera
+
+
+def _bilinear(channel: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    height, width = channel.shape
+    fx, fy = u * width - 0.5, v * height - 0.5
+    x0 = np.clip(np.floor(fx).astype(int), 0, width - 1)
+    y0 = np.clip(np.floor(fy).astype(int), 0, height - 1)
+    x1, y1 = np.clip(x0 + 1, 0, width - 1), np.clip(y0 + 1, 0, height - 1)
+    tx, ty = np.clip(fx - x0, 0, 1), np.clip(fy - y0, 0, 1)
+    top = channel[y0, x0] * (1 - tx) + channel[y0, x1] * tx
+    bottom = channel[y1, x0] * (1 - tx) + channel[y1, x1] * tx
+    return top * (1 - ty) + bottom * ty
+
+
+def cast_coverage(
+    rgba8: np.ndarray,
+    max_distance: float,
+    size_m: tuple[float, float],
+    depth: float,
+    camera: Camera,
+    image_size: tuple[int, int],
+    *,
+    outward: float = 0.0,
+    samples: int = 400,
+) -> np.ndarray:
+    """H x W: does the pixel's ray meet the extrusion of the quad ``size_m`` wide and high?"""
+    width, height = image_size
+    inverse = np.linalg.inv(camera.view_projection(width / height))
+    rows, cols = np.mgrid[0:height, 0:width]
+    ndc = np.stack(
+        [(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, -np.ones(rows.shape), np.ones(rows.shape)], -1
+    )
+    near = ndc @ inverse.T
+    eye = np.asarray(camera.eye, np.float64)
+    direction = near[..., :3] / near[..., 3:] - eye
+    shape = rgba8[..., 3] >= 128
+    distance = rgba8[..., 2].astype(np.float64) / 255.0 * max_distance
+    hit = np.zeros(rows.shape, bool)
+    entered = np.zeros(rows.shape, bool)
+    for k in range(samples + 1):
+        z = -depth * k / samples
+        along = (z - eye[2]) / direction[..., 2]
+        point = eye + direction * along[..., None]
+        u = point[..., 0] / size_m[0] + 0.5
+        v = 0.5 - point[..., 1] / size_m[1]
+        inside_quad = (u >= 0) & (u < 1) & (v >= 0) & (v < 1) & (along > 0)
+        if k == 0:
+            entered = inside_quad  # only rays that come in through the polygon
+        if outward > 0:
+            solid = _bilinear(distance, np.clip(u, 0, 1), np.clip(v, 0, 1)) <= outward
+        else:
+            h, w = shape.shape
+            solid = shape[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
+        hit |= entered & inside_quad & solid
+    return hit
