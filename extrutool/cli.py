@@ -304,8 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument(
         "--light",
         type=_direction,
+        action="append",
         metavar="X,Y,Z",
-        help="direction towards the light (default: over the viewer's left shoulder)",
+        help="direction towards a light; repeat for up to 8 lights (default: over the viewer's left shoulder)",
     )
     preview.add_argument(
         "--debug",

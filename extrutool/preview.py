@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +20,7 @@ from .camera import orbit as orbit_cameras
 from .errors import UsageError
 from .gltf_io import ExtrudedAsset, Scene, asset_to_glb, load_scene
 from .images import MAX_IMAGE_SIDE
-from .render import DEBUG_VIEWS
+from .render import DEBUG_VIEWS, MAX_LIGHTS
 
 DEFAULT_SIZE = (512, 512)
 
@@ -90,7 +90,7 @@ def preview_views(
     orbit: int | None = None,
     size: tuple[int, int] = DEFAULT_SIZE,
     fov_deg: float = DEFAULT_FOV_DEG,
-    light: Vector | None = None,
+    light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
 ) -> dict[str, np.ndarray]:
     """Render several views of one asset (loaded once, one GL context): named ``cameras``, or an
@@ -121,6 +121,19 @@ def contact_sheet(images: Mapping[str, np.ndarray], columns: int | None = None) 
     return sheet
 
 
+def _lights(light: Vector | Sequence[Vector] | None, camera: Camera) -> tuple[Vector, ...]:
+    """One or several directions towards lights (default: over the viewer's shoulder), checked."""
+    if light is None:
+        return (default_light(camera),)
+    array = np.asarray(light, np.float64)
+    lights = array.reshape(1, 3) if array.shape == (3,) else array
+    if lights.ndim != 2 or lights.shape[1] != 3 or not 1 <= len(lights) <= MAX_LIGHTS:
+        raise UsageError(f"give 1 to {MAX_LIGHTS} light directions of three numbers each")
+    if not np.isfinite(lights).all() or (np.linalg.norm(lights, axis=1) == 0).any():
+        raise UsageError("light directions must be finite and not zero")
+    return tuple(tuple(map(float, row)) for row in lights)
+
+
 def _render(
     asset: Scene | ExtrudedAsset | str | os.PathLike[str],
     size: tuple[int, int],
@@ -129,7 +142,7 @@ def _render(
     target: Vector | None,
     up: Vector,
     fov_deg: float,
-    light: Vector | None,
+    light: Vector | Sequence[Vector] | None,
     debug: str | None,
     stats: bool,
 ):
@@ -142,8 +155,7 @@ def _render(
         raise UsageError(f"unknown debug view {debug!r}; choose one of {', '.join(DEBUG_VIEWS)}")
     scene = as_scene(asset)
     chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
-    light_direction = light if light is not None else default_light(chosen)
-    return render_frame(scene, RenderSettings((width, height), chosen, light_direction, debug, stats))
+    return render_frame(scene, RenderSettings((width, height), chosen, _lights(light, chosen), debug, stats))
 
 
 def preview(
@@ -155,13 +167,14 @@ def preview(
     target: Vector | None = None,
     up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
-    light: Vector | None = None,
+    light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
 ) -> np.ndarray:
     """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
 
     Returns an H x W x 4 uint8 array, row 0 at the top, alpha 0 wherever nothing was hit.
-    Without a camera the asset frames itself; ``light`` points towards the light (world).
+    Without a camera the asset frames itself; ``light`` points towards the light (world), or is
+    a list of up to eight such directions whose light adds up.
     ``debug`` draws one of :data:`DEBUG_VIEWS` instead of the shading: ``iterations`` (a heat
     map of march steps, white at the compile-time limit), ``normals`` (world normal as RGB),
     ``depth`` (0 on the polygon to 1 at the extrusion depth) or ``uv`` (where the ray met the
@@ -179,7 +192,7 @@ def preview_stats(
     target: Vector | None = None,
     up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
-    light: Vector | None = None,
+    light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
 ) -> PreviewStats:
     """Render like :func:`preview` and measure the frame: iterations per covered pixel, time.

@@ -546,3 +546,39 @@ def test_march_agrees_with_a_dense_cpu_ray_cast(gl, tmp_path, outward):
         # arithmetic (fixed point on llvmpipe) is not the reference's float64: 0.997 measured.
         target = 0.998 if outward == 0 else 0.995
         assert iou(rendered, reference) >= target, (outward, theta, iou(rendered, reference))
+
+
+@pytest.mark.parametrize("scene_name", ["text", "shapes"])
+def test_mean_iterations_on_the_papers_scenes_with_30_steps(gl, tmp_path, scene_name):
+    """Issue target: at most 8 march iterations per covered pixel with the paper's 30-step
+    budget, on its text and shapes maps (512^2) with a plane filling most of the screen."""
+    from extrutool.bench import scenes
+
+    mask = scenes.text_mask(512) if scene_name == "text" else scenes.shapes_mask(512)
+    path = tmp_path / f"{scene_name}.glb"
+    extrutool.save_asset(extrutool.apply(builtin.quad(2.0, 2.0), extrutool.bake(mask), depth=0.1, max_steps=30), path)
+    for theta in (0.0, 30.0, 60.0, 80.0):
+        t = math.radians(theta)
+        camera = Camera((0.0, -2.2 * math.sin(t), 2.2 * math.cos(t)), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 45.0)
+        stats = extrutool.preview_stats(path, size=(512, 384), camera=camera)
+        assert stats.covered_pixels > 10000
+        assert stats.mean_iterations <= 8.0, (theta, stats.mean_iterations)
+        assert stats.max_iterations <= 30
+
+
+def test_several_lights_add_up(gl, tmp_path, sheet):
+    emap = sheet
+    path = tmp_path / "lights.glb"
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=DEPTH), path)
+    camera = _camera(50.0, 110.0)
+    left, right = (1.0, 0.0, 0.2), (-1.0, 0.0, 0.2)  # opposite sides: the sum stays below the clamp
+    one = extrutool.preview(path, size=SIZE, camera=camera, light=left).astype(int)
+    other = extrutool.preview(path, size=SIZE, camera=camera, light=right).astype(int)
+    both = extrutool.preview(path, size=SIZE, camera=camera, light=[left, right]).astype(int)
+    hit = both[..., 3] > 0
+    ambient = round(AMBIENT * BASE * 255)
+    expected = one[..., :3] + other[..., :3] - ambient
+    assert np.abs(both[hit][:, :3] - expected[hit]).max() <= 2
+    assert (both[hit][:, 0] > one[hit][:, 0] + 10).mean() > 0.3  # the second light really adds
+    with pytest.raises(extrutool.UsageError, match="light directions"):
+        extrutool.preview(path, size=SIZE, camera=camera, light=[left] * 9)

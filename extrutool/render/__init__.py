@@ -4,3 +4,6 @@ so the library can name the debug views without loading GL."""
 #: Debug views (``preview --debug``) and their shader codes. Codes are macros, not consts:
 #: ``#if`` cannot see a ``const int``.
 DEBUG_VIEWS = {"iterations": 1, "normals": 2, "depth": 3, "uv": 4}
+
+#: Directional lights a frame can have (the shader's loop bound).
+MAX_LIGHTS = 8

@@ -15,7 +15,7 @@ from importlib import resources
 import moderngl
 
 from ..material import MAX_STEPS_LIMIT
-from . import DEBUG_VIEWS
+from . import DEBUG_VIEWS, MAX_LIGHTS
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 _MAX_INCLUDE_DEPTH = 8
@@ -84,7 +84,7 @@ def compose(name: str, features: RenderFeatures) -> str:
     version, newline, body = source.partition("\n")
     if not version.startswith("#version"):
         raise ValueError(f"shader {name} must start with #version")
-    defines = {"MAX_STEPS_LIMIT": str(MAX_STEPS_LIMIT), **features.defines()}
+    defines = {"MAX_STEPS_LIMIT": str(MAX_STEPS_LIMIT), "MAX_LIGHTS": str(MAX_LIGHTS), **features.defines()}
     # Extension directives must precede every declaration, so they go first of all.
     extensions = "#extension GL_ARB_conservative_depth : enable\n" if features.canonical().depth_write else ""
     lines = "".join(f"#define {key} {value}\n" for key, value in defines.items())

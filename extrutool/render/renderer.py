@@ -12,6 +12,7 @@ from ..camera import Camera
 from ..extrusion_map import DISTANCE_SLACK
 from ..frames import uv_derivatives
 from ..gltf_io import Primitive, Scene
+from . import MAX_LIGHTS
 from .context import RenderEnvironmentError, get_context, park_framebuffer
 from .programs import ProgramCache, RenderFeatures
 
@@ -25,7 +26,7 @@ class RenderSettings:
 
     size: tuple[int, int]
     camera: Camera
-    light_direction: tuple[float, float, float]
+    light_directions: tuple[tuple[float, float, float], ...]
     debug_view: str | None = None
     stats: bool = False
 
@@ -99,8 +100,8 @@ def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
     width, height = settings.size
     camera = settings.camera.with_clip_planes(scene.bounds)
     view_projection = camera.view_projection(width / height).astype(np.float32)
-    light = np.asarray(settings.light_direction, np.float64)
-    light = (light / np.linalg.norm(light)).astype(np.float32)
+    lights = np.asarray(settings.light_directions, np.float64).reshape(-1, 3)
+    lights = (lights / np.linalg.norm(lights, axis=1, keepdims=True)).astype(np.float32)
 
     resources: list = []  # everything created here is released before returning
     try:
@@ -119,7 +120,7 @@ def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
         started = time.perf_counter()
         for primitive in scene.primitives:
             features = features_for(primitive, settings, others=meets_other_surfaces(scene, primitive))
-            resources += _draw(ctx, primitive, features, view_projection, camera, light)
+            resources += _draw(ctx, primitive, features, view_projection, camera, lights)
         ctx.finish()
         frame_ms = (time.perf_counter() - started) * 1000.0
         pixels = framebuffer.read(components=4, dtype="f1")
@@ -145,7 +146,7 @@ def _draw(
     features: RenderFeatures,
     view_projection: np.ndarray,
     camera: Camera,
-    light: np.ndarray,
+    lights: np.ndarray,
 ) -> list:
     program = program_cache(ctx).get(features)
     vbo = ctx.buffer(_vertex_data(primitive))
@@ -155,7 +156,11 @@ def _draw(
 
     program["u_view_projection"].write(view_projection.T.tobytes())
     _set(program, "u_eye", tuple(map(float, camera.eye)))
-    _set(program, "u_light_direction", tuple(map(float, light)))
+    padded = np.zeros((MAX_LIGHTS, 3), np.float32)
+    padded[: len(lights)] = lights
+    if "u_light_directions" in program:  # compiled away in debug views, which do not shade
+        program["u_light_directions"].write(padded.tobytes())
+    _set(program, "u_light_count", len(lights))
     _set(program, "u_base_color", tuple(map(float, primitive.base_color)))
     if features.extrusion:
         material = primitive.extrusion
