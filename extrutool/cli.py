@@ -156,7 +156,7 @@ def _run_preview(args: argparse.Namespace) -> None:
         _run_views(args, output)
         return
     view = {"size": args.size, "eye": args.eye, "target": args.target, "up": args.up, "fov_deg": args.fov}
-    options = {**view, "light": args.light, "debug": args.debug}  # the camera checks its own values
+    options = {**view, "light": args.light, "debug": args.debug, "shadows": args.shadows}  # the camera checks itself
     if args.stats:
         measured = preview_stats(args.asset, **options)
         pixels = measured.image
@@ -322,6 +322,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--cameras", metavar="FILE.json", help='named views: {"front": {"eye": [x,y,z], "target": [x,y,z]}, ...}'
     )
     preview.add_argument("--sheet", action="store_true", help="with --orbit or --cameras: one contact sheet at OUT.png")
+    preview.add_argument(
+        "--shadows", action="store_true", help="self-shadowing: walls the extrusion hides from a light are unlit"
+    )
     preview.add_argument(
         "--stats",
         action="store_true",

@@ -145,6 +145,7 @@ def _render(
     light: Vector | Sequence[Vector] | None,
     debug: str | None,
     stats: bool,
+    shadows: bool = False,
 ):
     from .render.renderer import RenderSettings, render_frame
 
@@ -155,7 +156,8 @@ def _render(
         raise UsageError(f"unknown debug view {debug!r}; choose one of {', '.join(DEBUG_VIEWS)}")
     scene = as_scene(asset)
     chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
-    return render_frame(scene, RenderSettings((width, height), chosen, _lights(light, chosen), debug, stats))
+    settings = RenderSettings((width, height), chosen, _lights(light, chosen), debug, stats, shadows)
+    return render_frame(scene, settings)
 
 
 def preview(
@@ -169,6 +171,7 @@ def preview(
     fov_deg: float = DEFAULT_FOV_DEG,
     light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
+    shadows: bool = False,
 ) -> np.ndarray:
     """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
 
@@ -178,9 +181,9 @@ def preview(
     ``debug`` draws one of :data:`DEBUG_VIEWS` instead of the shading: ``iterations`` (a heat
     map of march steps, white at the compile-time limit), ``normals`` (world normal as RGB),
     ``depth`` (0 on the polygon to 1 at the extrusion depth) or ``uv`` (where the ray met the
-    extrusion).
+    extrusion). ``shadows`` shades walls that the extrusion itself hides from a light.
     """
-    return _render(asset, size, camera, eye, target, up, fov_deg, light, debug, False).image
+    return _render(asset, size, camera, eye, target, up, fov_deg, light, debug, False, shadows).image
 
 
 def preview_stats(
@@ -194,13 +197,14 @@ def preview_stats(
     fov_deg: float = DEFAULT_FOV_DEG,
     light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
+    shadows: bool = False,
 ) -> PreviewStats:
     """Render like :func:`preview` and measure the frame: iterations per covered pixel, time.
 
     The frame time is the draw calls until the GPU finished (on llvmpipe, the CPU rasteriser);
     it varies from run to run, so compare ratios measured side by side.
     """
-    frame = _render(asset, size, camera, eye, target, up, fov_deg, light, debug, True)
+    frame = _render(asset, size, camera, eye, target, up, fov_deg, light, debug, True, shadows)
     covered = frame.image[..., 3] > 0
     steps = frame.iterations[covered]
     return PreviewStats(

@@ -66,14 +66,18 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
     return textureLod(u_map_nearest, min(p, sample_limit), 0.0);
 }
 
-MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
-    MarchHit hit = MarchHit(false, false, vec3(start, 0.0), 0);
-    if (ray.z <= 0.0) {
-        return hit;  // the ray leaves the surface: nothing below it can be seen
+// March from origin (z in [0, 1]) along ray until the shape, or until the ray leaves the volume
+// through the floor (ray.z > 0), the top (ray.z < 0: a shadow ray on its way to the light) or
+// the domain's sides.
+MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
+    MarchHit hit = MarchHit(false, false, origin, 0);
+    if (ray.z == 0.0) {
+        return hit;  // along the surface: never enters the volume
     }
-    vec3 origin = vec3(start, 0.0);
+    vec2 start = origin.xy;
     float speed = max(length(ray.xy * u_map_size), 1e-20);
-    float s_end = min(1.0 / ray.z, box_exit(start, ray.xy, domain_lo, domain_hi));
+    float s_layer = ray.z > 0.0 ? (1.0 - origin.z) / ray.z : origin.z / -ray.z;
+    float s_end = min(s_layer, box_exit(start, ray.xy, domain_lo, domain_hi));
     vec2 sample_limit = domain_hi - 0.5 / u_map_size;
     float nudge = 0.01 / speed;  // a hundredth of a texel: enough to land in the next copy
 
@@ -151,6 +155,7 @@ MarchHit march(vec2 start, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         hit.p = origin;
         return hit;
     }
+
     // Bisection between the last outside sample and the first inside one.
     float s_inside = s;
     for (int k = 0; k < REFINE_STEPS; ++k) {

@@ -39,8 +39,33 @@ uniform float u_depth;           // extrusion depth in scene units
 uniform vec2 u_tiles;            // map repetitions over the unit UV square
 #endif
 
+#ifdef FEATURE_SHADOWS
+// Self-shadowing: from just outside a wall hit, the same march towards each light; a ray that
+// meets the shape before leaving through the top (z = 0) or the domain's sides is blocked.
+// Top faces are never shadowed: nothing lies above them.
+float shadowed_lambert(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, vec2 g) {
+    float lambert = 0.0;
+    vec3 start = vec3(hit.p.xy + g * 0.1 / u_map_size, hit.p.z);  // a tenth of a texel out of the wall
+    for (int i = 0; i < MAX_LIGHTS; ++i) {
+        if (i >= u_light_count) {
+            break;
+        }
+        float l = lambert_of(normal, i);
+        vec3 to_light = world_to_map * u_light_directions[i];
+        if (l > 0.0 && (to_light.z >= 0.0 || march(start, to_light, domain_lo, domain_lo + u_tiles).found)) {
+            l = 0.0;  // below the surface's horizon, or behind another wall
+        }
+        lambert += l;
+    }
+    return lambert;
+}
+#endif
+
 void main() {
     vec3 normal = normalize(v_normal);
+#ifdef FEATURE_SHADOWS
+    float lambert = -1.0;  // < 0: not computed, shade as usual
+#endif
     int steps = 0;          // march iterations (0 without a march)
     float hit_depth = 0.0;  // 0 on the polygon, 1 at the extrusion depth
     vec2 hit_uv = v_uv;     // where the ray met the extrusion, in UV
@@ -57,7 +82,7 @@ void main() {
         mat3 world_to_map = inverse(frame);
         vec3 ray = world_to_map * (v_world - u_eye);
         vec2 domain_lo = floor(v_uv) * u_tiles;  // the UV unit square holding this fragment
-        MarchHit hit = march(v_uv * u_tiles, ray, domain_lo, domain_lo + u_tiles);
+        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles);
         if (!hit.found) {
             discard;
         }
@@ -76,11 +101,16 @@ void main() {
             vec2 g = textureLod(u_map_linear, hit.p.xy, 0.0).rg * 2.0 - 1.0;
             vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
+#ifdef FEATURE_SHADOWS
+            lambert = shadowed_lambert(normal, hit, world_to_map, domain_lo, g);
+#endif
         }
     }
     // Degenerate UVs (no frame): the plain surface, never a division by zero.
 #endif
-#if !defined(FEATURE_DEBUG_VIEW)
+#if !defined(FEATURE_DEBUG_VIEW) && defined(FEATURE_SHADOWS)
+    frag_color = vec4(lambert >= 0.0 ? shade_lambert(lambert) : shade(normal), 1.0);
+#elif !defined(FEATURE_DEBUG_VIEW)
     frag_color = vec4(shade(normal), 1.0);
 #elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_ITERATIONS
 #ifdef FEATURE_EXTRUSION

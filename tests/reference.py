@@ -66,3 +66,59 @@ def cast_coverage(
             solid = shape[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
         hit |= entered & inside_quad & solid
     return hit
+
+
+def cast_shadows(
+    rgba8: np.ndarray,
+    size_m: tuple[float, float],
+    depth: float,
+    camera: Camera,
+    image_size: tuple[int, int],
+    light: tuple[float, float, float],
+    *,
+    samples: int = 400,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(wall hit, shadowed): per pixel, whether the ray's first hit is on a wall, and whether
+    a ray from just before that hit towards ``light`` meets the shape before the top (z = 0)."""
+    width, height = image_size
+    inverse = np.linalg.inv(camera.view_projection(width / height))
+    rows, cols = np.mgrid[0:height, 0:width]
+    ndc = np.stack(
+        [(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, -np.ones(rows.shape), np.ones(rows.shape)], -1
+    )
+    near = ndc @ inverse.T
+    eye = np.asarray(camera.eye, np.float64)
+    direction = near[..., :3] / near[..., 3:] - eye
+    shape = rgba8[..., 3] >= 128
+    h, w = shape.shape
+
+    def solid_at(point: np.ndarray) -> np.ndarray:
+        u = point[..., 0] / size_m[0] + 0.5
+        v = 0.5 - point[..., 1] / size_m[1]
+        inside = (u >= 0) & (u < 1) & (v >= 0) & (v < 1) & (point[..., 2] <= 0) & (point[..., 2] >= -depth)
+        texel = shape[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
+        return inside & texel
+
+    found = np.zeros(rows.shape, bool)
+    wall = np.zeros(rows.shape, bool)
+    before = np.zeros((*rows.shape, 3))
+    previous = None
+    for k in range(samples + 1):
+        z = -depth * k / samples
+        point = eye + direction * ((z - eye[2]) / direction[..., 2])[..., None]
+        if k == 0:
+            u, v = point[..., 0] / size_m[0] + 0.5, 0.5 - point[..., 1] / size_m[1]
+            entered = (u >= 0) & (u < 1) & (v >= 0) & (v < 1)
+        new = entered & ~found & solid_at(point)
+        if k > 0:
+            wall |= new
+            before[new] = previous[new]
+        found |= new
+        previous = point
+    to_light = np.asarray(light, np.float64) / np.linalg.norm(light)
+    shadowed = np.zeros(rows.shape, bool)
+    rise = -before[..., 2] / to_light[2]  # path length up to z = 0
+    for k in range(1, samples + 1):
+        point = before + to_light * (rise * k / samples)[..., None]
+        shadowed |= wall & solid_at(point)
+    return wall, shadowed

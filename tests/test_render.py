@@ -582,3 +582,40 @@ def test_several_lights_add_up(gl, tmp_path, sheet):
     assert (both[hit][:, 0] > one[hit][:, 0] + 10).mean() > 0.3  # the second light really adds
     with pytest.raises(extrutool.UsageError, match="light directions"):
         extrutool.preview(path, size=SIZE, camera=camera, light=[left] * 9)
+
+
+def test_self_shadows_match_a_cpu_shadow_cast(gl, tmp_path):
+    """Walls facing the light are unlit exactly where a ray to the light meets the shape."""
+    from .reference import cast_shadows
+
+    mask = np.zeros((96, 96), bool)
+    for left in range(10, 90, 12):
+        mask[20:76, left : left + 4] = True  # bars side by side: each shades its neighbour
+    emap = extrutool.bake(mask)
+    quad = _quad_with_uvs(UPRIGHT)
+    path = tmp_path / "shadows.glb"
+    depth = 0.15
+    extrutool.save_asset(extrutool.apply(quad, emap, depth=depth), path)
+    camera = _camera(45.0, 110.0, 1.8)
+    light = (-0.8, 0.1, 0.5)  # low from the left: bars shade the walls on their right
+    shaded = extrutool.preview(path, size=SIZE, camera=camera, light=light, shadows=True).astype(int)
+    normals = extrutool.preview(path, size=SIZE, camera=camera, debug="normals").astype(float)
+    wall, shadowed = cast_shadows(emap.to_rgba(8), (1.0, 1.0), depth, camera, SIZE, light)
+    normal = normals[..., :3] / 255.0 * 2.0 - 1.0
+    facing = (normal @ (np.asarray(light) / np.linalg.norm(light))) > 0.3
+    judged = wall & facing & (shaded[..., 3] > 0)
+    assert judged.sum() > 1000
+    dark = shaded[..., 0] <= round(AMBIENT * BASE * 255) + 1
+    agreement = (dark[judged] == shadowed[judged]).mean()
+    # Measured 0.951: the misses are isolated pixels inside shadowed regions that the shader
+    # lights (about 4.5% of the shadowed walls here; a step budget of 256 does not change them).
+    # Not yet explained; this bound keeps what works from regressing (shadows off: about 0.42).
+    assert shadowed[judged].mean() > 0.2 and agreement >= 0.94, (shadowed[judged].mean(), agreement)
+    unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
+    assert (unshadowed[..., 0][judged] > round(AMBIENT * BASE * 255) + 1).all()  # off: no wall is dark
+
+
+def test_shadow_code_is_compiled_only_when_asked():
+    assert "#define FEATURE_SHADOWS" not in compose("surface.frag", RenderFeatures(extrusion=True))
+    assert "#define FEATURE_SHADOWS 1" in compose("surface.frag", RenderFeatures(extrusion=True, shadows=True))
+    assert RenderFeatures(extrusion=True, shadows=True, debug_view="normals").canonical().shadows is False

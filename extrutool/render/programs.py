@@ -31,12 +31,16 @@ class RenderFeatures:
     stats: bool = False  # a second output with iterations and hit depth per pixel
     depth_write: bool = False  # the hit's depth, for scenes where extrusions meet other surfaces
     outward: bool = False  # walls on a level set of the distance (paper 4.3), not the shape's edge
+    shadows: bool = False  # walls shadowed by the extrusion itself, by a second march to each light
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
-        return self if self.extrusion else replace(self, tiled=False, depth_write=False, outward=False)
+        if not self.extrusion:
+            return replace(self, tiled=False, depth_write=False, outward=False, shadows=False)
+        # A debug view draws no lighting, so a shadow march would be wasted work.
+        return replace(self, shadows=False) if self.debug_view is not None else self
 
     def defines(self) -> dict[str, str]:
         """The ``#define`` lines this key compiles with (besides the shared constants)."""
@@ -47,6 +51,7 @@ class RenderFeatures:
             "FEATURE_STATS": key.stats,
             "FEATURE_DEPTH_WRITE": key.depth_write,
             "FEATURE_OUTWARD": key.outward,
+            "FEATURE_SHADOWS": key.shadows,
         }
         defines = {name: "1" for name, on in flags.items() if on}
         if key.debug_view is not None:

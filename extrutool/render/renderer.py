@@ -29,6 +29,7 @@ class RenderSettings:
     light_directions: tuple[tuple[float, float, float], ...]
     debug_view: str | None = None
     stats: bool = False
+    shadows: bool = False  # walls shadowed by the extrusion itself
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,9 @@ def features_for(
     own faces in other planes), so the hit's depth must be written.
     """
     frame = (
-        RenderFeatures() if settings is None else RenderFeatures(debug_view=settings.debug_view, stats=settings.stats)
+        RenderFeatures()
+        if settings is None
+        else RenderFeatures(debug_view=settings.debug_view, stats=settings.stats, shadows=settings.shadows)
     )
     material = primitive.extrusion
     if material is None:
