@@ -13,6 +13,19 @@ import numpy as np
 from extrutool.camera import Camera
 
 
+def _pixel_rays(camera: Camera, image_size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The eye and, per pixel centre (row 0 at the top), the direction of its ray."""
+    width, height = image_size
+    inverse = np.linalg.inv(camera.view_projection(width / height))
+    rows, cols = np.mgrid[0:height, 0:width]
+    ndc = np.stack(
+        [(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, -np.ones(rows.shape), np.ones(rows.shape)], -1
+    )
+    near = ndc @ inverse.T
+    eye = np.asarray(camera.eye, np.float64)
+    return eye, near[..., :3] / near[..., 3:] - eye
+
+
 def _bilinear(channel: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     height, width = channel.shape
     fx, fy = u * width - 0.5, v * height - 0.5
@@ -37,19 +50,12 @@ def cast_coverage(
     samples: int = 400,
 ) -> np.ndarray:
     """H x W: does the pixel's ray meet the extrusion of the quad ``size_m`` wide and high?"""
-    width, height = image_size
-    inverse = np.linalg.inv(camera.view_projection(width / height))
-    rows, cols = np.mgrid[0:height, 0:width]
-    ndc = np.stack(
-        [(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, -np.ones(rows.shape), np.ones(rows.shape)], -1
-    )
-    near = ndc @ inverse.T
-    eye = np.asarray(camera.eye, np.float64)
-    direction = near[..., :3] / near[..., 3:] - eye
+    eye, direction = _pixel_rays(camera, image_size)
+    pixels = direction.shape[:2]
     shape = rgba8[..., 3] >= 128
     distance = rgba8[..., 2].astype(np.float64) / 255.0 * max_distance
-    hit = np.zeros(rows.shape, bool)
-    entered = np.zeros(rows.shape, bool)
+    hit = np.zeros(pixels, bool)
+    entered = np.zeros(pixels, bool)
     for k in range(samples + 1):
         z = -depth * k / samples
         along = (z - eye[2]) / direction[..., 2]
@@ -80,15 +86,8 @@ def cast_shadows(
 ) -> tuple[np.ndarray, np.ndarray]:
     """(wall hit, shadowed): per pixel, whether the ray's first hit is on a wall, and whether
     a ray from just before that hit towards ``light`` meets the shape before the top (z = 0)."""
-    width, height = image_size
-    inverse = np.linalg.inv(camera.view_projection(width / height))
-    rows, cols = np.mgrid[0:height, 0:width]
-    ndc = np.stack(
-        [(cols + 0.5) / width * 2 - 1, 1 - (rows + 0.5) / height * 2, -np.ones(rows.shape), np.ones(rows.shape)], -1
-    )
-    near = ndc @ inverse.T
-    eye = np.asarray(camera.eye, np.float64)
-    direction = near[..., :3] / near[..., 3:] - eye
+    eye, direction = _pixel_rays(camera, image_size)
+    pixels = direction.shape[:2]
     shape = rgba8[..., 3] >= 128
     h, w = shape.shape
 
@@ -99,9 +98,9 @@ def cast_shadows(
         texel = shape[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
         return inside & texel
 
-    found = np.zeros(rows.shape, bool)
-    wall = np.zeros(rows.shape, bool)
-    before = np.zeros((*rows.shape, 3))
+    found = np.zeros(pixels, bool)
+    wall = np.zeros(pixels, bool)
+    before = np.zeros((*pixels, 3))
     previous = None
     for k in range(samples + 1):
         z = -depth * k / samples
@@ -116,7 +115,7 @@ def cast_shadows(
         found |= new
         previous = point
     to_light = np.asarray(light, np.float64) / np.linalg.norm(light)
-    shadowed = np.zeros(rows.shape, bool)
+    shadowed = np.zeros(pixels, bool)
     rise = -before[..., 2] / to_light[2]  # path length up to z = 0
     for k in range(1, samples + 1):
         point = before + to_light * (rise * k / samples)[..., None]
