@@ -25,7 +25,7 @@ def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
     )
     (wheel,) = wheels.glob("extrutool-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    for shader in ("surface.vert", "surface.frag", "extrusion_march.glsl", "lighting.glsl"):
+    for shader in ("surface.vert", "surface.frag", "extrusion_march.glsl", "lighting.glsl", "debug_views.glsl"):
         assert f"extrutool/shaders/{shader}" in names
     assert {"extrutool/assets/shapes.png", "extrutool/assets/crate.obj"} <= names
     subprocess.run(
