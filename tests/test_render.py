@@ -601,17 +601,17 @@ def test_self_shadows_match_a_cpu_shadow_cast(gl, tmp_path):
     light = (-0.8, 0.1, 0.5)  # low from the left: bars shade the walls on their right
     shaded = extrutool.preview(path, size=SIZE, camera=camera, light=light, shadows=True).astype(int)
     normals = extrutool.preview(path, size=SIZE, camera=camera, debug="normals").astype(float)
+    hit_depth = extrutool.preview(path, size=SIZE, camera=camera, debug="depth")[..., 0]
     wall, shadowed = cast_shadows(emap.to_rgba(8), (1.0, 1.0), depth, camera, SIZE, light)
     normal = normals[..., :3] / 255.0 * 2.0 - 1.0
     facing = (normal @ (np.asarray(light) / np.linalg.norm(light))) > 0.3
-    judged = wall & facing & (shaded[..., 3] > 0)
+    # Walls by both accounts: where the reference's first sample below the top lands a hair's
+    # breadth inside a shape the preview shows the top face, which is never shadowed.
+    judged = wall & (hit_depth > 0) & facing & (shaded[..., 3] > 0)
     assert judged.sum() > 1000
     dark = shaded[..., 0] <= round(AMBIENT * BASE * 255) + 1
     agreement = (dark[judged] == shadowed[judged]).mean()
-    # Measured 0.951: the misses are isolated pixels inside shadowed regions that the shader
-    # lights (about 4.5% of the shadowed walls here; a step budget of 256 does not change them).
-    # Not yet explained; this bound keeps what works from regressing (shadows off: about 0.42).
-    assert shadowed[judged].mean() > 0.2 and agreement >= 0.94, (shadowed[judged].mean(), agreement)
+    assert shadowed[judged].mean() > 0.2 and agreement >= 0.99, (shadowed[judged].mean(), agreement)  # 0.996
     unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
     assert (unshadowed[..., 0][judged] > round(AMBIENT * BASE * 255) + 1).all()  # off: no wall is dark
 
