@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -112,18 +113,32 @@ def load_cameras(path: str | os.PathLike[str]) -> dict[str, Camera]:
         raise InputError(f"not a JSON camera list ({str(error).splitlines()[0][:120]})", p) from None
     if not isinstance(data, dict) or not data:
         raise InputError('cameras must be a JSON object of named views: {"front": {"eye": [...], ...}}', p)
+
+    def number(value: object) -> bool:
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            return False
+        try:
+            return math.isfinite(float(value))
+        except OverflowError:  # an integer with hundreds of digits
+            return False
+
+    def vector(value: object) -> bool:
+        return isinstance(value, list) and len(value) == 3 and all(number(v) for v in value)
+
     cameras = {}
     for name, view in data.items():
+        if not re.fullmatch(r"[A-Za-z0-9_.-]{1,64}", name):
+            raise InputError(f"camera name {name!r} must be 1 to 64 letters, digits, '.', '_' or '-'", p)
         if not isinstance(view, dict) or not {"eye", "target"} <= view.keys():
             raise InputError(f"camera {name!r} must be an object with eye and target", p)
+        up, fov = view.get("up", list(DEFAULT_UP)), view.get("fov", DEFAULT_FOV_DEG)
+        if not (vector(view["eye"]) and vector(view["target"]) and vector(up) and number(fov)):
+            raise InputError(f"camera {name!r}: eye, target and up are three numbers each, fov a number", p)
         try:
-            eye, target = (tuple(float(v) for v in view[key]) for key in ("eye", "target"))
-            up = tuple(float(v) for v in view.get("up", DEFAULT_UP))
-            fov = float(view.get("fov", DEFAULT_FOV_DEG))
-            if not len(eye) == len(target) == len(up) == 3:
-                raise ValueError("eye, target and up need three numbers each")
-            cameras[str(name)] = Camera(eye, target, up, fov)  # type: ignore[arg-type]
-        except (KeyError, TypeError, ValueError, UsageError) as error:
+            cameras[name] = Camera(
+                tuple(map(float, view["eye"])), tuple(map(float, view["target"])), tuple(map(float, up)), float(fov)
+            )
+        except (UsageError, OverflowError) as error:
             raise InputError(f"camera {name!r}: {error}", p) from None
     return cameras
 
@@ -135,6 +150,7 @@ def orbit(
     *,
     elevation_deg: float = 30.0,
     fov_deg: float = DEFAULT_FOV_DEG,
+    up: tuple[float, float, float] = DEFAULT_UP,
 ) -> dict[str, Camera]:
     """``count`` cameras evenly round the box ``bounds`` (2 x 3), each framing all of it, named
     ``orbit-000``...; the first looks from the default three-quarter direction's azimuth."""
@@ -154,7 +170,7 @@ def orbit(
             [math.sin(azimuth) * math.cos(elevation), math.sin(elevation), math.cos(azimuth) * math.cos(elevation)]
         )
         eye = centre + direction * distance
-        cameras[f"orbit-{number:03d}"] = Camera(tuple(map(float, eye)), tuple(map(float, centre)), DEFAULT_UP, fov_deg)
+        cameras[f"orbit-{number:03d}"] = Camera(tuple(map(float, eye)), tuple(map(float, centre)), up, fov_deg)
     return cameras
 
 

@@ -155,6 +155,8 @@ def _run_preview(args: argparse.Namespace) -> None:
     if args.orbit is not None or args.cameras is not None:
         _run_views(args, output)
         return
+    if args.sheet:
+        raise UsageError("--sheet goes with --orbit or --cameras")
     view = {"size": args.size, "eye": args.eye, "target": args.target, "up": args.up, "fov_deg": args.fov}
     options = {**view, "light": args.light, "debug": args.debug, "shadows": args.shadows}  # the camera checks itself
     if args.stats:
@@ -177,7 +179,15 @@ def _run_views(args: argparse.Namespace, output: Path) -> None:
         raise UsageError("--orbit and --cameras choose the views themselves: drop --eye, --target and --stats")
     cameras = load_cameras(args.cameras) if args.cameras is not None else None
     views = preview_views(
-        args.asset, cameras, orbit=args.orbit, size=args.size, fov_deg=args.fov, light=args.light, debug=args.debug
+        args.asset,
+        cameras,
+        orbit=args.orbit,
+        size=args.size,
+        up=args.up,
+        fov_deg=args.fov,
+        light=args.light,
+        debug=args.debug,
+        shadows=args.shadows,
     )
     if args.sheet:
         write_image(contact_sheet(views), output)

@@ -89,9 +89,11 @@ def preview_views(
     *,
     orbit: int | None = None,
     size: tuple[int, int] = DEFAULT_SIZE,
+    up: Vector = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
     light: Vector | Sequence[Vector] | None = None,
     debug: str | None = None,
+    shadows: bool = False,
 ) -> dict[str, np.ndarray]:
     """Render several views of one asset (loaded once, one GL context): named ``cameras``, or an
     ``orbit`` of that many views round it. Returns the images by view name, in order."""
@@ -99,9 +101,9 @@ def preview_views(
         raise UsageError("give either named cameras or an orbit count")
     scene = as_scene(asset)
     if orbit is not None:
-        cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=fov_deg)
+        cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=fov_deg, up=up)
     return {
-        name: _render(scene, size, camera, None, None, DEFAULT_UP, fov_deg, light, debug, False).image
+        name: _render(scene, size, camera, None, None, up, fov_deg, light, debug, False, shadows).image
         for name, camera in cameras.items()
     }
 
@@ -179,7 +181,7 @@ def preview(
     Without a camera the asset frames itself; ``light`` points towards the light (world), or is
     a list of up to eight such directions whose light adds up.
     ``debug`` draws one of :data:`DEBUG_VIEWS` instead of the shading: ``iterations`` (a heat
-    map of march steps, white at the compile-time limit), ``normals`` (world normal as RGB),
+    map of march steps, white at the step budget), ``normals`` (world normal as RGB),
     ``depth`` (0 on the polygon to 1 at the extrusion depth) or ``uv`` (where the ray met the
     extrusion). ``shadows`` shades walls that the extrusion itself hides from a light.
     """

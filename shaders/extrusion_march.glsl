@@ -49,6 +49,7 @@ struct MarchHit {
     bool found;
     bool top;     // hit the top face at the entry point: shade with the polygon normal
     vec3 p;       // hit point in map space
+    vec3 outside; // the last point known to be outside the shape, just before the hit
     int steps;    // march iterations taken (counted only when MARCH_COUNTS_STEPS)
 };
 
@@ -69,8 +70,10 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
 // March from origin (z in [0, 1]) along ray until the shape, or until the ray leaves the volume
 // through the floor (ray.z > 0), the top (ray.z < 0: a shadow ray on its way to the light) or
 // the domain's sides.
-MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
-    MarchHit hit = MarchHit(false, false, origin, 0);
+// accept_exhausted: whether a ray that runs out of steps next to a wall counts as a hit (view
+// rays: yes, the wall is there; shadow rays: no, an unfinished march proves no blocker).
+MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accept_exhausted) {
+    MarchHit hit = MarchHit(false, false, origin, origin, 0);
     if (ray.z == 0.0) {
         return hit;  // along the surface: never enters the volume
     }
@@ -110,7 +113,10 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
         s_outside = s;
         vec2 texel_position = p.xy * u_map_size;
 #ifdef FEATURE_OUTWARD
-        float safe = d / SQRT2;
+        // Stored levels are floored (one 8-bit level is max_distance/255), so neighbouring samples
+        // may differ by a level more than the true distance: the field's slope stays below
+        // sqrt(2) * (1 + max_distance/255) texels per texel.
+        float safe = max(d - u_distance_slack, 0.0) / (SQRT2 * (1.0 + u_max_distance / 255.0));
 #else
         float off_centre = length(texel_position - (floor(texel_position) + 0.5));
         float safe = d - off_centre - HALF_DIAGONAL - u_distance_slack;
@@ -135,7 +141,8 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
             continue;
         }
 #ifdef FEATURE_OUTWARD
-        float least = MIN_OUTWARD_STEP / speed;
+        // Never longer than half the outward width, so a grown hair-thin line cannot be skipped.
+        float least = min(MIN_OUTWARD_STEP, max(0.5 * u_outward, 0.02)) / speed;
 #else
         vec2 texel_lo = floor(texel_position);
         float least = box_exit(texel_position, ray.xy * u_map_size, texel_lo, texel_lo + 1.0) + nudge;
@@ -144,7 +151,7 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
     }
 
     if (!hit.found) {
-        if (exhausted && d < ACCEPT_TEXELS) {
+        if (accept_exhausted && exhausted && d < ACCEPT_TEXELS) {
             hit.found = true;  // out of budget right next to a wall: call it the wall
             hit.p = origin + s * ray;
             hit.p.xy = min(hit.p.xy, sample_limit);
@@ -173,5 +180,6 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
     }
     hit.p = origin + s_inside * ray;
     hit.p.xy = min(hit.p.xy, sample_limit);
+    hit.outside = origin + s_outside * ray;
     return hit;
 }

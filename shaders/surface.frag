@@ -43,16 +43,16 @@ uniform vec2 u_tiles;            // map repetitions over the unit UV square
 // Self-shadowing: from just outside a wall hit, the same march towards each light; a ray that
 // meets the shape before leaving through the top (z = 0) or the domain's sides is blocked.
 // Top faces are never shadowed: nothing lies above them.
-float shadowed_lambert(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, vec2 g) {
+float shadowed_lambert(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo) {
     float lambert = 0.0;
-    vec3 start = vec3(hit.p.xy + g * 0.1 / u_map_size, hit.p.z);  // a tenth of a texel out of the wall
+    vec3 start = hit.outside;  // the view ray's last sample outside the shape, just before the wall
     for (int i = 0; i < MAX_LIGHTS; ++i) {
         if (i >= u_light_count) {
             break;
         }
         float l = lambert_of(normal, i);
         vec3 to_light = world_to_map * u_light_directions[i];
-        if (l > 0.0 && (to_light.z >= 0.0 || march(start, to_light, domain_lo, domain_lo + u_tiles).found)) {
+        if (l > 0.0 && (to_light.z >= 0.0 || march(start, to_light, domain_lo, domain_lo + u_tiles, false).found)) {
             l = 0.0;  // below the surface's horizon, or behind another wall
         }
         lambert += l;
@@ -82,7 +82,7 @@ void main() {
         mat3 world_to_map = inverse(frame);
         vec3 ray = world_to_map * (v_world - u_eye);
         vec2 domain_lo = floor(v_uv) * u_tiles;  // the UV unit square holding this fragment
-        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles);
+        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles, true);
         if (!hit.found) {
             discard;
         }
@@ -102,7 +102,7 @@ void main() {
             vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
 #ifdef FEATURE_SHADOWS
-            lambert = shadowed_lambert(normal, hit, world_to_map, domain_lo, g);
+            lambert = shadowed_lambert(normal, hit, world_to_map, domain_lo);
 #endif
         }
     }
@@ -125,6 +125,8 @@ void main() {
     frag_color = vec4(vec3(hit_depth), 1.0);
 #elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_UV
     frag_color = vec4(fract(hit_uv), 0.0, 1.0);
+#else
+#error unknown FEATURE_DEBUG_VIEW code
 #endif
 #ifdef FEATURE_STATS
     frag_stats = vec4(float(steps), hit_depth, 0.0, 1.0);

@@ -295,3 +295,29 @@ def test_orbit_and_named_cameras_from_the_command_line(files, tmp_path, capfd, g
     assert status == 1 and err.strip().splitlines() == [
         f"extrutool: error: {cameras}: camera 'front' must be an object with eye and target"
     ]
+
+
+@pytest.mark.parametrize(
+    ("cameras", "message"),
+    [
+        ({"a/b": {"eye": [0, 0, 2], "target": [0, 0, 0]}}, "camera name 'a/b' must be"),
+        ({"front": {"eye": [10**400, 0, 2], "target": [0, 0, 0]}}, "eye, target and up are three numbers"),
+        ({"front": {"eye": "123", "target": [0, 0, 0]}}, "eye, target and up are three numbers"),
+        ({"front": {"eye": [0, 0, 2], "target": [0, 0, 0], "fov": True}}, "fov a number"),
+    ],
+    ids=["slash", "huge", "string", "bool-fov"],
+)
+def test_bad_camera_files(files, tmp_path, capfd, cameras, message):
+    import json
+
+    path = tmp_path / "cameras.json"
+    path.write_text(json.dumps(cameras))
+    status, _, err = _run(
+        ["preview", str(files / "quad.glb"), "-o", str(tmp_path / "v.png"), "--cameras", str(path)], capfd
+    )
+    assert status == 1 and len(err.strip().splitlines()) == 1 and message in err, err
+
+
+def test_sheet_needs_views(files, tmp_path, capfd):
+    status, _, err = _run(["preview", str(files / "quad.glb"), "-o", str(tmp_path / "v.png"), "--sheet"], capfd)
+    assert status == 2 and "--sheet goes with --orbit or --cameras" in err
