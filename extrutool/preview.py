@@ -12,6 +12,7 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -103,7 +104,7 @@ def preview_views(
     if orbit is not None:
         cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=fov_deg, up=up)
     return {
-        name: _render(scene, size, camera, None, None, up, fov_deg, light, debug, False, shadows).image
+        name: _render(scene, size=size, camera=camera, light=light, debug=debug, shadows=shadows).image
         for name, camera in cameras.items()
     }
 
@@ -138,16 +139,17 @@ def _lights(light: Vector | Sequence[Vector] | None, camera: Camera) -> tuple[Ve
 
 def _render(
     asset: Scene | ExtrudedAsset | str | os.PathLike[str],
-    size: tuple[int, int],
-    camera: Camera | None,
-    eye: Vector | None,
-    target: Vector | None,
-    up: Vector,
-    fov_deg: float,
-    light: Vector | Sequence[Vector] | None,
-    debug: str | None,
-    stats: bool,
+    *,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    camera: Camera | None = None,
+    eye: Vector | None = None,
+    target: Vector | None = None,
+    up: Vector = DEFAULT_UP,
+    fov_deg: float = DEFAULT_FOV_DEG,
+    light: Vector | Sequence[Vector] | None = None,
+    debug: str | None = None,
     shadows: bool = False,
+    stats: bool = False,
 ):
     from .render.renderer import RenderSettings, render_frame
 
@@ -185,28 +187,18 @@ def preview(
     ``depth`` (0 on the polygon to 1 at the extrusion depth) or ``uv`` (where the ray met the
     extrusion). ``shadows`` shades walls that the extrusion itself hides from a light.
     """
-    return _render(asset, size, camera, eye, target, up, fov_deg, light, debug, False, shadows).image
+    options = {"size": size, "camera": camera, "eye": eye, "target": target, "up": up, "fov_deg": fov_deg}
+    return _render(asset, **options, light=light, debug=debug, shadows=shadows).image
 
 
-def preview_stats(
-    asset: Scene | ExtrudedAsset | str | os.PathLike[str],
-    *,
-    size: tuple[int, int] = DEFAULT_SIZE,
-    camera: Camera | None = None,
-    eye: Vector | None = None,
-    target: Vector | None = None,
-    up: Vector = DEFAULT_UP,
-    fov_deg: float = DEFAULT_FOV_DEG,
-    light: Vector | Sequence[Vector] | None = None,
-    debug: str | None = None,
-    shadows: bool = False,
-) -> PreviewStats:
-    """Render like :func:`preview` and measure the frame: iterations per covered pixel, time.
+def preview_stats(asset: Scene | ExtrudedAsset | str | os.PathLike[str], **options: Any) -> PreviewStats:
+    """Render like :func:`preview` (same keyword arguments) and measure the frame: iterations
+    per covered pixel (the view march), and time.
 
     The frame time is the draw calls until the GPU finished (on llvmpipe, the CPU rasteriser);
     it varies from run to run, so compare ratios measured side by side.
     """
-    frame = _render(asset, size, camera, eye, target, up, fov_deg, light, debug, True, shadows)
+    frame = _render(asset, **options, stats=True)
     covered = frame.image[..., 3] > 0
     steps = frame.iterations[covered]
     return PreviewStats(

@@ -92,11 +92,6 @@ def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
     return ctx.texture((width, height), 4, np.ascontiguousarray(pixels, np.float32).tobytes(), dtype="f4")
 
 
-def render(scene: Scene, settings: RenderSettings) -> np.ndarray:
-    """Render ``scene``; returns H x W x 4 uint8, row 0 at the top, alpha 0 where nothing was hit."""
-    return render_frame(scene, settings).image
-
-
 def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
     """Render ``scene`` and return the image with its timing and (with ``stats``) per-pixel data."""
     ctx = get_context()
