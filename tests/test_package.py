@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 
@@ -28,6 +29,8 @@ def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
     for shader in ("surface.vert", "surface.frag", "extrusion_march.glsl", "lighting.glsl", "debug_views.glsl"):
         assert f"extrutool/shaders/{shader}" in names
     assert {"extrutool/assets/shapes.png", "extrutool/assets/crate.obj"} <= names
+    modules = {path.relative_to(REPO).as_posix() for path in (Path(REPO) / "extrutool").rglob("*.py")}
+    assert modules <= names, f"modules missing from the wheel: {sorted(modules - names)}"
     subprocess.run(
         [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
         check=True,

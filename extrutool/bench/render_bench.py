@@ -42,6 +42,7 @@ from . import scenes
 from .truth import cast, quad_frame
 
 DEPTH = 0.1  # metres, on a 2 m plane
+FLOOR = "floor"  # the round-robin's entry for the plane without a march (Row.floor_ms)
 FOV_DEG = 50.0
 IOU_EQUAL = 0.995  # "equal accuracy" for the speed comparison
 REFERENCE_SIZE = {False: 4096, True: 1024}  # the analytic shapes' raster for the knobs (by quick)
@@ -79,6 +80,9 @@ class Row:
     iou: float
     depth_error: float  # mean |depth - true depth| over pixels both hit, in units of the extrusion depth
     normal_error_deg: float | None = None  # mean wall-normal angle (text maps only: their walls are texel faces)
+    # The same frame with the march compiled out (the plane drawn, interpolated and lit): the work
+    # every technique's frame does whatever its march costs. Timed in the same round-robin.
+    floor_ms: float | None = None
 
 
 class Progress:
@@ -113,6 +117,17 @@ def _scene(emap, steps: int, folder: Path):
     path = folder / f"plane-{steps}.glb"
     save_asset(apply(builtin.quad(2.0, 2.0), emap, depth=DEPTH, max_steps=steps), path)
     return load_scene(path)
+
+
+def _no_march(features):
+    return replace(features, extrusion=False)
+
+
+def _timed_frame(renderer: SceneRenderer, settings: RenderSettings, entry: str) -> float:
+    """Milliseconds of one frame of a technique, or of the floor (the plane with no march)."""
+    if entry == FLOOR:
+        return renderer.render(settings, adjust=_no_march).frame_ms
+    return renderer.render(replace(settings, technique=entry)).frame_ms
 
 
 def _measure(renderer, settings, truth, technique: str, walls_are_texel_faces: bool):
@@ -234,14 +249,13 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
                             truth = truths[size, shape, screen, angle]
                             settings = RenderSettings(screen, camera, (default_light(camera),))
                             measured = {t: _measure(renderer, settings, truth, t, shape == "text") for t in TECHNIQUES}
-                            times: dict[str, list[float]] = {t: [] for t in TECHNIQUES}
-                            for technique in TECHNIQUES:  # warm-up: compile and first draw
-                                renderer.render(replace(settings, technique=technique))
+                            entries = (*TECHNIQUES, FLOOR)
+                            times: dict[str, list[float]] = {t: [] for t in entries}
+                            for entry in entries:  # warm-up: compile and first draw
+                                _timed_frame(renderer, settings, entry)
                             for _ in range(plan["rounds"]):
-                                for technique in order.sample(list(TECHNIQUES), len(TECHNIQUES)):
-                                    times[technique].append(
-                                        renderer.render(replace(settings, technique=technique)).frame_ms
-                                    )
+                                for entry in order.sample(list(entries), len(entries)):
+                                    times[entry].append(_timed_frame(renderer, settings, entry))
                             for technique in TECHNIQUES:
                                 iou, depth_error, iterations, normal_error = measured[technique]
                                 rows.append(
@@ -257,6 +271,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
                                         iou,
                                         depth_error,
                                         normal_error,
+                                        statistics.median(times[FLOOR]),
                                     )
                                 )
                             if (
@@ -386,13 +401,18 @@ def _report(rows: list[Row], plan: dict, quick: bool, seconds: float, interrupte
     lines += [
         "## All measurements",
         "",
-        "| screen | map | angle | technique | steps | ms | iterations | IoU | depth error | wall normal error (deg) |",
-        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "The floor is the same scene's frame with the march compiled out (the plane drawn and lit), timed in",
+        "the same round-robin: what every technique's frame costs before its march.",
+        "",
+        "| screen | map | angle | technique | steps | ms | floor ms | iterations | IoU | depth error "
+        "| wall normal error (deg) |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r.screen} | {r.shape} {r.map_size}² | {r.angle:g} | {r.technique} | {r.steps} | {r.frame_ms:.2f} | "
-            f"{r.mean_iterations:.2f} | {r.iou:.4f} | {r.depth_error:.4f} | "
+            + ("–" if r.floor_ms is None else f"{r.floor_ms:.2f}")
+            + f" | {r.mean_iterations:.2f} | {r.iou:.4f} | {r.depth_error:.4f} | "
             + ("–" if r.normal_error_deg is None else f"{r.normal_error_deg:.2f}")
             + " |"
         )
@@ -449,23 +469,32 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             f"over {len(speedups)} scenes ({paper_config[0].screen}, {paper_config[0].map_size}²)."
         )
     equal, never, skipped = [], 0, 0
+    ceilings, march_ratios = [], []
     for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
-        fastest = {}
+        fastest: dict[str, Row | None] = {}
         for technique in TECHNIQUES:
             good = [
-                r.frame_ms
+                r
                 for r in rows
                 if (r.screen, r.map_size, r.shape, r.angle) == key and r.technique == technique and r.iou >= IOU_EQUAL
             ]
-            fastest[technique] = min(good, default=None)
-        if fastest["extrusion"] is None:
+            fastest[technique] = min(good, key=lambda r: r.frame_ms, default=None)
+        ours = fastest["extrusion"]
+        if ours is None:
             skipped += 1  # extrusion mapping itself does not reach it within the budgets here
             continue
         for technique in ("relief", "pom", "cone", "relaxed-cone"):
-            if fastest[technique] is None:
+            theirs = fastest[technique]
+            if theirs is None:
                 never += 1
-            else:
-                equal.append(fastest[technique] / fastest["extrusion"])
+                continue
+            equal.append(theirs.frame_ms / ours.frame_ms)
+            if theirs.floor_ms and ours.floor_ms:
+                # A march that cost nothing would leave the floor: no march can beat this ratio.
+                ceilings.append(theirs.frame_ms / theirs.floor_ms)
+                own_march = ours.frame_ms - ours.floor_ms
+                if own_march > 0.0:
+                    march_ratios.append((theirs.frame_ms - theirs.floor_ms) / own_march)
     if equal or never:
         verdict = "met" if equal and min(equal) >= 3.0 else ("missed" if equal else "not measurable")
         spread = f"{min(equal):.2f}x to {max(equal):.2f}x (median {statistics.median(equal):.2f}x)" if equal else "–"
@@ -474,6 +503,23 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             f"cone step mapping: **{verdict}** over the {len(equal)} scene comparisons where both reach it: {spread}. "
             f"In {never} more the other method never reaches it within {max(r.steps for r in rows)} steps (not "
             f"counted); in {skipped} scenes extrusion mapping itself does not (skipped)."
+        )
+    if ceilings:
+        out_of_reach = sum(c < 3.0 for c in ceilings)
+        floors = [r.floor_ms / r.frame_ms for r in rows if r.technique == "extrusion" and r.floor_ms]
+        lines.append(
+            "  - What no march can change: every frame includes drawing, interpolating and lighting the plane "
+            "itself (the floor: the same program with the march compiled out, timed in the same round-robin; "
+            f"median {statistics.median(floors):.0%} of extrusion mapping's frame). In {out_of_reach} of these "
+            f"{len(ceilings)} comparisons the other method's frame is under 3x that floor (down to "
+            f"{min(ceilings):.2f}x), so no march, however cheap, could be 3x faster there."
+        )
+    if march_ratios:
+        lines.append(
+            "  - The march's own cost (frame time less the floor) at equal accuracy: extrusion mapping "
+            f"{min(march_ratios):.2f}x to {max(march_ratios):.2f}x cheaper (median "
+            f"{statistics.median(march_ratios):.2f}x; at least 3x in {sum(m >= 3.0 for m in march_ratios)} of "
+            f"{len(march_ratios)})."
         )
     matched = []
     for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
