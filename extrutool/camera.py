@@ -48,6 +48,17 @@ class Camera:
         if np.linalg.norm(self.up) <= 0.0:
             raise UsageError("camera up direction must not be zero")
 
+    def turned(self, degrees: float) -> Camera:
+        """The camera moved round its target by ``degrees`` about its up direction, at the same
+        distance, still looking at the target."""
+        axis = np.asarray(self.up, np.float64) / np.linalg.norm(self.up)
+        offset = np.subtract(self.eye, self.target)
+        t = math.radians(degrees)
+        rotated = (
+            offset * math.cos(t) + np.cross(axis, offset) * math.sin(t) + axis * axis.dot(offset) * (1 - math.cos(t))
+        )
+        return replace(self, eye=tuple(map(float, np.add(self.target, rotated))))
+
     def view_matrix(self) -> np.ndarray:
         """World-to-eye 4x4 matrix (the camera looks down -Z)."""
         eye = np.asarray(self.eye, np.float64)
@@ -182,11 +193,12 @@ def frame_bounds(
     target: tuple[float, float, float] | None = None,
     up: tuple[float, float, float] = DEFAULT_UP,
     fov_deg: float = DEFAULT_FOV_DEG,
+    direction: tuple[float, float, float] = DEFAULT_VIEW_DIRECTION,
 ) -> Camera:
     """A camera that shows the whole box ``bounds`` (2 x 3); given values are kept as they are.
 
-    Without ``eye`` the camera sits on :data:`DEFAULT_VIEW_DIRECTION` from the target, far
-    enough for the bounding sphere to fit both the vertical and the horizontal field of view.
+    Without ``eye`` the camera sits on ``direction`` (unit length) from the target, far enough
+    for the bounding sphere to fit both the vertical and the horizontal field of view.
     """
     centre = bounds.mean(axis=0)
     radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-6)
@@ -195,7 +207,28 @@ def frame_bounds(
         half_fov = math.radians(fov_deg) / 2.0
         half_fov = min(half_fov, math.atan(math.tan(half_fov) * aspect))
         distance = radius / math.sin(half_fov) + float(np.linalg.norm(aim - centre))
-        eye_point = aim + np.asarray(DEFAULT_VIEW_DIRECTION) * distance
+        eye_point = aim + np.asarray(direction, np.float64) * distance
     else:
         eye_point = np.asarray(eye, np.float64)
     return Camera(tuple(map(float, eye_point)), tuple(map(float, aim)), tuple(map(float, up)), float(fov_deg))
+
+
+#: Views named after where the camera stands (glTF axes: +Y up, the front faces +Z), each as the
+#: direction from the target to the eye and the up direction.
+STANDARD_VIEWS: dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]] = {
+    "three-quarter": (DEFAULT_VIEW_DIRECTION, DEFAULT_UP),
+    "front": ((0.0, 0.0, 1.0), DEFAULT_UP),
+    "back": ((0.0, 0.0, -1.0), DEFAULT_UP),
+    "right": ((1.0, 0.0, 0.0), DEFAULT_UP),
+    "left": ((-1.0, 0.0, 0.0), DEFAULT_UP),
+    "top": ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0)),
+    "bottom": ((0.0, -1.0, 0.0), (0.0, 0.0, 1.0)),
+}
+
+
+def standard_view(name: str, bounds: np.ndarray, aspect: float = 1.0, *, fov_deg: float = DEFAULT_FOV_DEG) -> Camera:
+    """One of :data:`STANDARD_VIEWS`, framing the box ``bounds`` (2 x 3)."""
+    if name not in STANDARD_VIEWS:
+        raise UsageError(f"unknown view {name!r}; the standard views are {', '.join(STANDARD_VIEWS)}")
+    direction, up = STANDARD_VIEWS[name]
+    return frame_bounds(bounds, aspect, up=up, fov_deg=fov_deg, direction=direction)

@@ -298,12 +298,19 @@ def _run_views(args: argparse.Namespace, output: Path) -> None:
 
 
 def _run_bench(args: argparse.Namespace) -> None:
-    from .bench import bake_bench, effects_bench, render_bench, unwrap_bench
+    from .bench import bake_bench, effects_bench, goldens_bench, render_bench, unwrap_bench
 
     folder = Path(args.out)
     if folder.exists() and not folder.is_dir():
         raise UsageError("bench output must be a folder", folder)
-    suite = {"bake": bake_bench, "effects": effects_bench, "render": render_bench, "unwrap": unwrap_bench}[args.suite]
+    suites = {
+        "bake": bake_bench,
+        "effects": effects_bench,
+        "goldens": goldens_bench,
+        "render": render_bench,
+        "unwrap": unwrap_bench,
+    }
+    suite = suites[args.suite]
     report = suite.run(folder, quick=args.quick, log=lambda line: print(line, file=sys.stderr))
     print(f"wrote {report}")
 
@@ -553,9 +560,10 @@ def build_parser() -> argparse.ArgumentParser:
     bench = command("bench", "Measure what accuracy costs in time; write the reports to docs/.", _run_bench)
     bench.add_argument(
         "suite",
-        choices=("bake", "effects", "render", "unwrap"),
+        choices=("bake", "effects", "goldens", "render", "unwrap"),
         help="bake: distance methods, stages, accuracy (the paper's Table 1); "
-        "effects: the renderer's frame time with each effect on; render: every technique's accuracy against "
+        "effects: the renderer's frame time with each effect on; goldens: which image metric tells a "
+        "regression from rasteriser noise; render: every technique's accuracy against "
         "time (the paper's Table 2); unwrap: xatlas unwrapping time and atlas quality",
     )
     bench.add_argument("--quick", action="store_true", help="a small subset, for a quick look or a test")

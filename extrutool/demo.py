@@ -9,13 +9,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .apply import apply, save_asset
+from .apply import ExtrudedAsset, apply, save_asset
 from .bake import bake
 from .builtin import asset_path, quad
 from .camera import Camera
 from .extrusion_map import ExtrusionMap, save_map
 from .images import write_image
 from .preview import contact_sheet, preview
+from .render import TECHNIQUES
 
 DEMO_DEPTH = 0.08  # metres, on the built-in 1 m crate
 DEMO_SIZE = (640, 640)
@@ -61,6 +62,49 @@ def _channel_views(extrusion_map: ExtrusionMap, size: tuple[int, int]) -> dict[s
     }
 
 
+FIGURE_CAMERA = Camera((0.0, -1.1, 1.45), (0.0, -0.05, 0.0), (0.0, 1.0, 0.0), fov_deg=40.0)
+
+
+@dataclass(frozen=True)
+class FigureScene:
+    """One panel of the paper's figures: a plane extruded with the built-in shapes, and how to render it."""
+
+    name: str
+    asset: ExtrudedAsset
+    options: dict  # preview options (technique, debug)
+
+
+def _figure_specs() -> list[tuple[str, float, float, dict]]:
+    """(name, depth, outward, preview options) of every figure scene."""
+    middle = FIGURE_DEPTHS[1]
+    specs = [(f"depth-{d:g}", d, 0.0, {}) for d in FIGURE_DEPTHS]
+    specs.append(("iterations", middle, 0.0, {"debug": "iterations"}))
+    specs += [(f"outward-{e:g}", middle, e, {}) for e in FIGURE_OUTWARD if e > 0]
+    specs += [(f"technique-{t}", middle, 0.0, {"technique": t}) for t in TECHNIQUES if t != "extrusion"]
+    return specs
+
+
+#: The names of :func:`figure_scenes`, known without building them (for test parametrisation).
+FIGURE_SCENE_NAMES = tuple(spec[0] for spec in _figure_specs())
+
+
+def figure_scenes(extrusion_map: ExtrusionMap | None = None, *, depth_scale: float = 1.0) -> dict[str, FigureScene]:
+    """The figures' scenes by name: three depths (Figure 1), the iterations view (Figure 3),
+    outward widths (Figure 4) and the other techniques (Figure 5), all for :data:`FIGURE_CAMERA`.
+    ``depth_scale`` deepens every extrusion (to test that a golden comparison notices)."""
+    extrusion_map = extrusion_map if extrusion_map is not None else bake(asset_path("shapes.png"))
+    plane = quad(1.0, 1.0)
+    assets: dict[tuple[float, float], ExtrudedAsset] = {}
+    scenes = {}
+    for name, depth, outward, options in _figure_specs():
+        if (depth, outward) not in assets:
+            assets[depth, outward] = apply(
+                plane, extrusion_map, depth=depth * depth_scale, outward=outward, max_steps=30
+            )
+        scenes[name] = FigureScene(name, assets[depth, outward], options)
+    return scenes
+
+
 def run_figures(out_dir: str | os.PathLike[str] = "extrutool-demo") -> list[Path]:
     """The paper's Figures 1, 3 and 4 from the built-in shapes, one contact sheet each:
     the map's channels and a plane extruded at three depths; the march's iterations beside the
@@ -68,17 +112,19 @@ def run_figures(out_dir: str | os.PathLike[str] = "extrutool-demo") -> list[Path
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     extrusion_map = bake(asset_path("shapes.png"))
-    plane = quad(1.0, 1.0)
-    camera = Camera((0.0, -1.1, 1.45), (0.0, -0.05, 0.0), (0.0, 1.0, 0.0), fov_deg=40.0)
-    view = {"size": FIGURE_SIZE, "camera": camera}
-    at_depth = {d: apply(plane, extrusion_map, depth=d, max_steps=30) for d in FIGURE_DEPTHS}
-    figure_1 = _channel_views(extrusion_map, FIGURE_SIZE) | {
-        f"depth {d:g} m": preview(asset, **view) for d, asset in at_depth.items()
+    view = {"size": FIGURE_SIZE, "camera": FIGURE_CAMERA}
+    scenes = figure_scenes(extrusion_map)
+    shown = {
+        name: preview(scene.asset, **view, **scene.options)
+        for name, scene in scenes.items()
+        if not name.startswith("technique-")  # Figure 5 is bench render's
     }
-    middle = at_depth[FIGURE_DEPTHS[1]]
-    figure_3 = {"shading": preview(middle, **view), "iterations": preview(middle, **view, debug="iterations")}
+    figure_1 = _channel_views(extrusion_map, FIGURE_SIZE) | {
+        f"depth {d:g} m": shown[f"depth-{d:g}"] for d in FIGURE_DEPTHS
+    }
+    figure_3 = {"shading": shown[f"depth-{FIGURE_DEPTHS[1]:g}"], "iterations": shown["iterations"]}
     figure_4 = {
-        f"outward {e:g}": preview(apply(plane, extrusion_map, depth=FIGURE_DEPTHS[1], outward=e), **view)
+        f"outward {e:g}": shown[f"outward-{e:g}"] if e > 0 else shown[f"depth-{FIGURE_DEPTHS[1]:g}"]
         for e in FIGURE_OUTWARD
     }
     written = []

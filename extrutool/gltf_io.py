@@ -9,15 +9,18 @@ from __future__ import annotations
 
 import base64
 import json
+import math
 import os
 import struct
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pygltflib
 
-from .errors import InputError
+from .camera import Camera
+from .errors import InputError, UsageError
 from .fileio import readable_file
 from .images import decode_image_bytes
 from .material import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
@@ -47,6 +50,8 @@ class Primitive:
 @dataclass(frozen=True)
 class Scene:
     primitives: tuple[Primitive, ...]
+    #: The asset's own perspective cameras by node name (or camera name), in world space.
+    cameras: Mapping[str, Camera] = field(default_factory=dict, compare=False)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -361,7 +366,12 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
                 materials[index] = (color, extrusion, pixels, bool(material.doubleSided))
         return materials[index]
 
-    for _, node, matrix in scene_nodes(reader):
+    cameras: dict[str, Camera] = {}
+    for node_index, node, matrix in scene_nodes(reader):
+        if node.camera is not None:
+            named = _node_camera(reader, node, node_index, matrix)
+            if named is not None and named[0] not in cameras:
+                cameras[named[0]] = named[1]
         if node.mesh is not None:
             mesh = reader.item(gltf.meshes, node.mesh, "mesh")
             for number, primitive in enumerate(mesh.primitives):
@@ -372,7 +382,40 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
                 primitives.append(Primitive(built.transformed(matrix), color, extrusion, pixels, double_sided))
     if not primitives:
         raise InputError("asset has no triangle meshes to render", p)
-    return Scene(tuple(primitives))
+    return Scene(tuple(primitives), cameras)
+
+
+def _node_camera(
+    reader: GltfReader, node: pygltflib.Node, node_index: int, matrix: np.ndarray
+) -> tuple[str, Camera] | None:
+    """A node's perspective camera as (name, Camera); None for orthographic ones (the renderer
+    draws perspective only). glTF cameras look down their local -Z with +Y up."""
+    camera = reader.item(reader.gltf.cameras, node.camera, "camera")
+    name = node.name or camera.name or f"camera-{node_index}"
+    if camera.type != "perspective" or camera.perspective is None:
+        return None
+    perspective = camera.perspective
+    yfov = _numbers([perspective.yfov], 1)
+    if yfov is None or not 0.0 < float(yfov[0]) < math.pi:
+        raise reader.fail(f"camera {name!r}: yfov must be an angle between 0 and pi radians")
+    eye = matrix[:3, 3]
+    forward, up = -matrix[:3, 2], matrix[:3, 1]
+    if not (np.linalg.norm(forward) > 0.0 and np.linalg.norm(np.cross(forward, up)) > 0.0):
+        raise reader.fail(f"camera {name!r}: its node's transform collapses the view direction")
+    near = _numbers([perspective.znear], 1) if perspective.znear is not None else None
+    far = _numbers([perspective.zfar], 1) if perspective.zfar is not None else None
+    try:
+        view = Camera(
+            tuple(map(float, eye)),
+            tuple(map(float, eye + forward / np.linalg.norm(forward))),
+            tuple(map(float, up)),
+            math.degrees(float(yfov[0])),
+            near=float(near[0]) if near is not None and near[0] > 0 else None,
+            far=float(far[0]) if far is not None and near is not None and far[0] > near[0] else None,
+        )
+    except UsageError as error:
+        raise reader.fail(f"camera {name!r}: {error}") from None
+    return name, view
 
 
 def _primitive_mesh(

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .apply import ExtrudedAsset, asset_to_glb
-from .camera import DEFAULT_FOV_DEG, DEFAULT_UP, Camera, frame_bounds
+from .camera import DEFAULT_FOV_DEG, DEFAULT_UP, STANDARD_VIEWS, Camera, frame_bounds, standard_view
 from .camera import orbit as orbit_cameras
 from .errors import UsageError
 from .gltf_io import Scene, load_scene
@@ -124,6 +124,32 @@ def preview_views(
     settings = {name: _settings(scene, camera=camera, **options) for name, camera in cameras.items()}
     with SceneRenderer(scene) as renderer:  # uploaded once for every view
         return {name: renderer.render(view).image for name, view in settings.items()}
+
+
+def named_views(
+    scene: Scene,
+    names: str | Sequence[str] | Mapping[str, Camera],
+    aspect: float = 1.0,
+    *,
+    fov_deg: float = DEFAULT_FOV_DEG,
+) -> dict[str, Camera]:
+    """Cameras by name: the asset's own glTF cameras first, then :data:`~extrutool.camera.STANDARD_VIEWS`
+    framing the asset (``front``, ``top``, ``three-quarter``...). A mapping is taken as it is."""
+    if isinstance(names, Mapping):
+        return dict(names)
+    wanted = [names] if isinstance(names, str) else list(names)
+    if not wanted:
+        raise UsageError("name at least one camera")
+    views = {}
+    for name in wanted:
+        if name in scene.cameras:
+            views[name] = scene.cameras[name]
+        elif name in STANDARD_VIEWS:
+            views[name] = standard_view(name, scene.bounds, aspect, fov_deg=fov_deg)
+        else:
+            own = f"the asset's cameras: {', '.join(scene.cameras)}; " if scene.cameras else "the asset has none; "
+            raise UsageError(f"no camera named {name!r} ({own}standard views: {', '.join(STANDARD_VIEWS)})")
+    return views
 
 
 def contact_sheet(images: Mapping[str, np.ndarray], columns: int | None = None) -> np.ndarray:

@@ -21,7 +21,7 @@
 // Every loop has a compile-time bound; samples use explicit LOD (no derivatives in loops).
 
 uniform sampler2D u_map_nearest;  // the extrusion map, nearest filtering: shape and distance
-uniform sampler2D u_map_linear;   // the same map, bilinear: wall normals (and outward distances)
+uniform sampler2D u_map_linear;   // the same map, bilinear: wall normals
 uniform vec2 u_map_size;          // W, H in texels
 uniform float u_max_distance;     // texels that B = 1 stands for
 uniform int u_max_steps;          // step budget (<= MAX_STEPS_LIMIT)
@@ -41,16 +41,47 @@ const float HUGE = 1e30;
 
 
 #ifdef FEATURE_OUTWARD
-// Outward extrusion (paper 4.3): the solid is where the bilinearly filtered distance is at most
-// u_outward texels, a smooth level set with rounded convex corners. A bilinear field of
+// Outward extrusion (paper 4.3): the solid is where the bilinearly interpolated distance is at
+// most u_outward texels, a smooth level set with rounded convex corners. A bilinear field of
 // 1-Lipschitz samples changes by at most sqrt(2) per texel, so level / sqrt(2) is a safe step;
 // the predicate varies inside a texel, so the minimum step is a quarter texel, not a texel exit.
 uniform float u_outward;
+uniform bool u_map_repeats;  // the map's edges wrap (tiled or tileable), else they clamp
 const float SQRT2 = 1.41421356;
 const float MIN_OUTWARD_STEP = 0.25;
 
+// The interpolation is done here in float, not by the texture unit: filtering hardware weighs
+// texels with fixed-point fractions (8 bits or fewer), so where the level set crosses a texel,
+// and with it the outline of every outward extrusion, would depend on the driver (measured with
+// extrutool bench goldens: 1.5-2% of pixels visibly different between llvmpipe and softpipe).
+float outward_distance(vec2 p, vec2 sample_limit) {
+    vec2 texel = min(p, sample_limit) * u_map_size - 0.5;
+    vec2 lo = floor(texel);
+    vec2 f = texel - lo;
+    vec2 hi = lo + 1.0;
+    if (u_map_repeats) {
+        lo = mod(lo, u_map_size);
+        hi = mod(hi, u_map_size);
+    } else {
+        lo = clamp(lo, vec2(0.0), u_map_size - 1.0);
+        hi = clamp(hi, vec2(0.0), u_map_size - 1.0);
+    }
+    ivec2 a = ivec2(lo);
+    ivec2 b = ivec2(hi);
+    float d00 = texelFetch(u_map_nearest, a, 0).b;
+    float d10 = texelFetch(u_map_nearest, ivec2(b.x, a.y), 0).b;
+    float d01 = texelFetch(u_map_nearest, ivec2(a.x, b.y), 0).b;
+    float d11 = texelFetch(u_map_nearest, b, 0).b;
+    return mix(mix(d00, d10, f.x), mix(d01, d11, f.x), f.y);
+}
+
+// 8-bit maps store distances floored to a level (max_distance / 255): the stored field lies up
+// to a level below the true one, so its level set would sit up to a level too far out. Half a
+// level back centres it (u_level_bias; 0 for float maps, whose levels are negligible).
+uniform float u_level_bias;
+
 float outward_level(vec2 p, vec2 sample_limit) {
-    return textureLod(u_map_linear, min(p, sample_limit), 0.0).b * u_max_distance - u_outward;
+    return outward_distance(p, sample_limit) * u_max_distance + u_level_bias - u_outward;
 }
 #endif
 

@@ -13,6 +13,8 @@ from extrutool.render.context import RenderEnvironmentError, get_context
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+pytest_plugins = ["pytester"]  # the golden plugin is tested the way an asset repository runs it
+
 
 @pytest.fixture
 def gl():

@@ -19,6 +19,7 @@ from ..camera import Camera
 from ..extrusion_map import DISTANCE_SLACK
 from ..frames import uv_derivatives
 from ..gltf_io import Primitive, Scene
+from ..material import ExtrusionMaterial
 from . import DEFAULT_REFINE_STEPS, MAX_LIGHTS
 from .context import RenderEnvironmentError, get_context, park_framebuffer
 from .programs import ProgramCache, RenderFeatures
@@ -193,7 +194,7 @@ class SceneRenderer:
                 texture=texture, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=True, repeat_y=True
             )
             # Bilinear normals blend neighbouring texels: across the map's edge only if it repeats.
-            repeats = material.tileable or tuple(material.tiles) != (1.0, 1.0)
+            repeats = edges_repeat(material)
             linear = ctx.sampler(
                 texture=texture, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=repeats, repeat_y=repeats
             )
@@ -341,7 +342,15 @@ class SceneRenderer:
             _set(program, "u_max_steps", int(material.max_steps))
             _set(program, "u_distance_slack", float(DISTANCE_SLACK[material.distance_method]))
             _set(program, "u_outward", float(material.outward))
+            _set(program, "u_map_repeats", edges_repeat(material))
+            levels = 255.0 if primitive.map_pixels.dtype == np.uint8 else 0.0
+            _set(program, "u_level_bias", 0.5 * float(material.max_distance) / levels if levels else 0.0)
             _set(program, "u_tiles", tuple(map(float, material.tiles)))
+
+
+def edges_repeat(material: ExtrusionMaterial) -> bool:
+    """Whether filtering reads across the map's edges: it repeats (tiled, or made tileable)."""
+    return bool(material.tileable or tuple(material.tiles) != (1.0, 1.0))
 
 
 def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
