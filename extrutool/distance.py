@@ -73,7 +73,23 @@ def _exact(mask: np.ndarray) -> Distances:
     inside_job = _POOL.submit(cv2.distanceTransform, shape_u8, cv2.DIST_L2, 5)
     outside = cv2.distanceTransform(shape_u8 ^ 1, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     inside = inside_job.result()
-    return Distances(outside.astype(np.float32, copy=False), inside.astype(np.float32, copy=False))
+    return Distances(_snapped_to_integer_squares(outside), inside.astype(np.float32, copy=False))
+
+
+#: Below this distance a float32 square root of an integer is recovered exactly by rounding its
+#: square (the error in d² stays under a quarter); beyond it values are left as OpenCV gives them.
+_SNAP_LIMIT = 2048.0
+
+
+def _snapped_to_integer_squares(distance: np.ndarray) -> np.ndarray:
+    """Exact centre-to-centre distances are square roots of integers. OpenCV's final square
+    root is vectorised on aligned runs and scalar on the rest, so the same image gave results
+    one ulp apart from run to run (by where the allocator put the buffer), and bakes differed
+    by a level after quantisation. Rounding d² back to its integer makes them exact and
+    repeatable."""
+    wide = distance.astype(np.float64)
+    snapped = np.sqrt(np.rint(wide * wide))
+    return np.where(wide < _SNAP_LIMIT, snapped, wide).astype(np.float32)
 
 
 # ---------------------------------------------------------------------------------------------

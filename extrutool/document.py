@@ -19,8 +19,8 @@ import pygltflib
 
 from . import __version__
 from .errors import InputError, UsageError
-from .fileio import readable_file, write_bytes_atomic
-from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, parse_gltf_bytes
+from .fileio import misnamed, readable_file, write_bytes_atomic
+from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, check_asset_input, parse_gltf_bytes
 from .images import encode_image
 from .mesh import checked_arrays, vertex_normals
 
@@ -185,6 +185,7 @@ def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Do
     if not gltf.asset or not str(gltf.asset.version).startswith("2."):
         raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", origin)
     reader = GltfReader(gltf, origin, blob)
+    check_asset_input(reader)
     image_data = [reader.image_bytes(index) for index in range(len(gltf.images or []))]
     views = [reader.view_bytes(index)[0] for index in range(len(gltf.bufferViews or []))]
     document = Document(gltf, bytearray(), origin)
@@ -227,6 +228,8 @@ def _mesh_file_document(path: Path, suffix: str) -> Document:
     export would add a placeholder material and texture to a file that has none."""
     import trimesh
 
+    if kind := misnamed(path, ()):  # trimesh would read a PNG as an OBJ without a single face
+        raise InputError(f"not a readable {suffix[1:]} mesh{kind}", path)
     try:
         scene = trimesh.load(str(path), force="scene", process=False)
     except Exception as error:  # trimesh raises many types for malformed files

@@ -30,6 +30,37 @@ def readable_file(path: str | os.PathLike[str]) -> Path:
     return p
 
 
+#: What a file holds, by its first bytes, for naming a mis-named input.
+_MAGIC = (
+    (b"\x89PNG\r\n\x1a\n", "a PNG image"),
+    (b"\xff\xd8\xff", "a JPEG image"),
+    (b"v/1\x01", "an OpenEXR image"),
+    (b"II*\x00", "a TIFF image"),
+    (b"MM\x00*", "a TIFF image"),
+    (b"glTF", "a binary glTF asset (.glb)"),
+    (b"PK\x03\x04", "a zip archive"),
+    (b"\x1f\x8b", "a gzip archive"),
+    (b"%PDF", "a PDF document"),
+)
+
+
+def content_kind(path: str | os.PathLike[str]) -> str | None:
+    """What the file's first bytes say it is ("a PNG image"...), or None when they say nothing."""
+    try:
+        with open(path, "rb") as handle:
+            head = handle.read(16)
+    except OSError:
+        return None
+    return next((kind for magic, kind in _MAGIC if head.startswith(magic)), None)
+
+
+def misnamed(path: str | os.PathLike[str], expected: tuple[str, ...]) -> str:
+    """`` (the file holds a PNG image)`` when its content is a known kind other than ``expected``
+    (kinds as :func:`content_kind` names them), else an empty string."""
+    kind = content_kind(path)
+    return f" (the file holds {kind})" if kind is not None and kind not in expected else ""
+
+
 def check_output_path(path: str | os.PathLike[str], *inputs: str | os.PathLike[str]) -> Path:
     """Validate an output path before any work is done: its folder exists and it is no input."""
     p = Path(path)

@@ -21,7 +21,7 @@ import pygltflib
 
 from .camera import Camera
 from .errors import InputError, UsageError
-from .fileio import readable_file
+from .fileio import misnamed, readable_file
 from .images import decode_image_bytes
 from .material import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
 from .mesh import SurfaceMesh, surface_mesh
@@ -287,9 +287,11 @@ def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | 
         gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
         return gltf, None
     except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
-        raise InputError(
-            f"not a valid glTF file ({str(error).splitlines()[0][:160] or type(error).__name__})", path
-        ) from None
+        detail = (
+            misnamed(path, ("a binary glTF asset (.glb)",))
+            or f" ({str(error).splitlines()[0][:160] or type(error).__name__})"
+        )
+        raise InputError(f"not a valid glTF file{detail}", path) from None
 
 
 def scene_nodes(reader: GltfReader):
@@ -383,6 +385,26 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     if not primitives:
         raise InputError("asset has no triangle meshes to render", p)
     return Scene(tuple(primitives), cameras)
+
+
+def check_asset_input(reader: GltfReader) -> None:
+    """The checks :func:`load_scene` makes, for commands that rewrite an asset (apply, unwrap):
+    every triangle primitive of the default scene decodes (accessors within their buffers,
+    indices within the vertices, finite positions), every material's extrutool extras parse
+    (a newer schema is refused rather than overwritten), and there is something to work on."""
+    gltf = reader.gltf
+    for index, material in enumerate(gltf.materials or []):
+        material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
+    triangles = 0
+    for _, node, _ in scene_nodes(reader):
+        if node.mesh is None:
+            continue
+        mesh = reader.item(gltf.meshes, node.mesh, "mesh")
+        for number, primitive in enumerate(mesh.primitives):
+            if primitive.mode in (None, 4):
+                triangles += len(_primitive_mesh(reader, primitive, None, f"{mesh.name or node.mesh}/{number}").faces)
+    if not triangles:
+        raise reader.fail("asset has no triangles in its scene")
 
 
 def _node_camera(

@@ -20,7 +20,7 @@ import numpy as np
 import OpenImageIO as oiio
 
 from .errors import InputError
-from .fileio import atomic_output, readable_file
+from .fileio import atomic_output, misnamed, readable_file
 
 #: Largest side of an image read or rendered, and largest pixel count read: a guard against files
 #: whose header declares a size that would exhaust memory when decoded.
@@ -85,7 +85,8 @@ def _decode(p: Path) -> Image:
     if image_input is None:
         detail = oiio.geterror().strip().splitlines()
         reason = detail[0] if detail else "unknown format"
-        raise InputError(f"not a readable image ({reason})", p)
+        kind = misnamed(p, ("a PNG image", "a JPEG image", "an OpenEXR image", "a TIFF image"))
+        raise InputError(f"not a readable image{kind or f' ({reason})'}", p)
     try:
         spec = image_input.spec()
         if spec.width <= 0 or spec.height <= 0:
@@ -94,8 +95,8 @@ def _decode(p: Path) -> Image:
             raise InputError(
                 f"image is {spec.width}x{spec.height}, larger than the limit of {MAX_IMAGE_PIXELS} pixels", p
             )
-        if spec.nchannels < 1:
-            raise InputError("image has no channels", p)
+        if not 1 <= spec.nchannels <= 4:
+            raise InputError(f"image has {spec.nchannels} channels; extrutool reads images of 1 to 4", p)
         pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
         if pixels is None:
             raise InputError(f"image data is corrupt ({oiio.geterror().strip() or 'read failed'})", p)
@@ -122,6 +123,8 @@ def encode_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dic
     spec.attribute("oiio:UnassociatedAlpha", 1)
     # "Raw" keeps OpenImageIO from tagging the file sRGB (sRGB/gAMA/cHRM chunks): it is data.
     spec.attribute("oiio:ColorSpace", "Raw")
+    # No time stamp (TIFF's DateTime, EXR's capDate): the same pixels give the same bytes.
+    spec.attribute("DateTime", "")
     for key, value in (metadata or {}).items():
         spec.attribute(key, str(value))
     image_output = oiio.ImageOutput.create(str(path))

@@ -107,7 +107,7 @@ def _store(
     out[y, x, 1] = gy / length
 
 
-@numba.njit(parallel=True, cache=True, fastmath=True)
+@numba.njit(parallel=True, cache=True)
 def unit_gradient(smooth: np.ndarray, raw: np.ndarray, periodic: bool, offset: int) -> np.ndarray:  # pragma: no cover
     """Unit gradient (d/du, d/dv) by central differences of ``smooth``, which is ``raw``'s blur
     grown by ``offset`` >= 1 texels on every side (see :func:`padded`), so the image's own

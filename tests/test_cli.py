@@ -1,32 +1,18 @@
-"""The command line: success paths and every bad input the end-to-end issue names.
-
-Each failure must print exactly one line on stderr naming the file and the problem, exit with
-status 2 (usage) or 1 (input), and leave no output file behind (an existing one untouched).
-"""
+"""The command line: success paths, flags, reports, and failures from a real process (the
+bad-input corpus is tests/test_bad_input.py)."""
 
 from __future__ import annotations
 
-import base64
 import subprocess
 import sys
 
 import numpy as np
-import pygltflib
 import pytest
 
 import extrutool
 from extrutool import builtin
 from extrutool.cli import main
 from extrutool.images import read_image, write_image
-
-from .conftest import deliberately_invalid
-
-
-def _bad_map_data_uri(gltf: pygltflib.GLTF2) -> None:
-    """The extrusion map's image as a data URI that is not base64."""
-    texture = gltf.materials[0].extras["extrutool"]["extrusionMap"]["index"]
-    image = gltf.images[gltf.textures[texture].source]
-    image.bufferView, image.uri = None, "data:image/png;base64,@@@" + base64.b64encode(b"x").decode()
 
 
 @pytest.fixture(scope="module")
@@ -41,44 +27,8 @@ def files(tmp_path_factory):
     asset = folder / "quad.glb"
     extrutool.save_asset(extrutool.apply(mesh, extrusion_map, depth=0.05), asset)
     (folder / "junk.png").write_text("this is not an image\n")
-    (folder / "junk.obj").write_bytes(b"\x00\x01 not a mesh \xff" * 10)
-    deliberately_invalid(folder / "junk.glb").write_bytes(b"glTF\x02\x00\x00\x00garbage")
-    (folder / "empty.png").write_bytes(b"")
-    (folder / "no-uv.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     write_image(np.zeros((8, 8), np.uint8), folder / "black.png")
-    write_image(np.zeros((8, 8, 4), np.uint8), folder / "not-a-map.png")
-    (folder / "a-folder.png").mkdir()
-    (folder / "truncated.png").write_bytes(shape.read_bytes()[:200])
-    (folder / "nan.obj").write_text("v 0 0 0\nv nan 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n")
-    variants = {
-        "zero-scale.glb": lambda g: setattr(g.nodes[0], "scale", [0.0, 1.0, 1.0]),
-        "short-matrix.glb": lambda g: setattr(g.nodes[0], "matrix", [1.0, 0.0, 0.0]),
-        "bad-color.glb": lambda g: setattr(g.materials[0].pbrMetallicRoughness, "baseColorFactor", [1.0, 1.0]),
-        "shared-child.glb": _shared_child_graph,
-        "float-indices.glb": lambda g: setattr(g.accessors[g.meshes[0].primitives[0].indices], "componentType", 5126),
-        "bad-index.glb": lambda g: setattr(g.meshes[0].primitives[0], "indices", 999),
-        "future-schema.glb": lambda g: g.materials[0].extras["extrutool"].update(version=7),
-        "bad-data-uri.glb": _bad_map_data_uri,
-    }
-    for name, change in variants.items():
-        _gltf_variant(asset, folder / name, change)
     return folder
-
-
-def _gltf_variant(source, target, change) -> None:
-    """A copy of the glTF ``source`` with ``change(gltf)`` applied, written to ``target``."""
-    gltf = pygltflib.GLTF2().load(str(source))
-    change(gltf)
-    gltf.save_binary(str(deliberately_invalid(target)))
-
-
-def _shared_child_graph(gltf) -> None:
-    """41 nodes, each listing the next one twice: 2**40 paths if a reader follows them all."""
-    first = len(gltf.nodes)
-    gltf.nodes += [pygltflib.Node(children=[first + i + 1, first + i + 1]) for i in range(40)] + [
-        pygltflib.Node(mesh=0)
-    ]
-    gltf.scenes[0].nodes = [first]
 
 
 def _run(argv: list[str], capfd) -> tuple[int, str, str]:
@@ -97,94 +47,6 @@ def test_bake_apply_preview_from_the_command_line(files, tmp_path, capfd, gl):
     assert _run(["preview", str(asset), "-o", str(image), "--size", "96x64", *camera], capfd)[0] == 0
     pixels = extrutool.images.read_image(image).pixels
     assert pixels.shape == (64, 96, 4) and 0 < (pixels[..., 3] > 0).mean() < 1
-
-
-BAD = [
-    # (command line with {f} for the inputs folder and {o} for the output, exit status, text in the message)
-    ("bake {f}/missing.png -o {o}.png", 1, "missing.png: no such file"),
-    ("bake {f}/empty.png -o {o}.png", 1, "empty.png: file is empty"),
-    ("bake {f}/a-folder.png -o {o}.png", 1, "a-folder.png: not a regular file"),
-    ("bake {f}/junk.png -o {o}.png", 1, "junk.png: not a readable image"),
-    ("bake {f}/black.png -o {o}.png", 1, "black.png: shape is empty"),
-    ("bake {f}/truncated.png -o {o}.png", 1, "truncated.png: image data is corrupt"),
-    ("bake {f}/shape.png -o /proc/map.png", 2, "/proc/map.png: cannot create a file in the output folder"),
-    ("bake {f}/shape.png -o {f}/no/such/dir/map.png", 2, "output folder does not exist"),
-    ("bake {f}/shape.png -o {f}/shape.png", 2, "overwrite the input"),
-    ("bake {f}/shape.png -o {o}.jpg", 2, ".png (8 or 16 bit) or .exr"),
-    ("bake {f}/shape.png -o {o}.png --threshold 2", 2, "--threshold"),
-    ("bake {f}/shape.png -o {o}.png --max-distance 0", 2, "--max-distance"),
-    ("apply {f}/junk.obj -m {f}/map.png -o {o}.glb --depth 0.1", 1, "junk.obj"),
-    ("apply {f}/junk.glb -m {f}/map.png -o {o}.glb --depth 0.1", 1, "junk.glb: not a valid glTF file"),
-    (
-        "apply {f}/no-uv.obj -m {f}/map.png -o {o}.glb --depth 0.1",
-        1,
-        "no-uv.obj: primitive no-uv.obj/0 has no TEXCOORD_0; unwrap it first",
-    ),
-    ("apply {f}/shape.png -m {f}/map.png -o {o}.glb --depth 0.1", 2, "shape.png: unsupported mesh type"),
-    ("apply {f}/nan.obj -m {f}/map.png -o {o}.glb --depth 0.1", 1, "nan.obj: mesh 'nan.obj' has NaN or infinite"),
-    (
-        "apply {f}/zero-scale.glb -m {f}/map.png -o {o}.glb --depth 0.1",
-        1,
-        "zero-scale.glb: node 0: transform is singular",
-    ),
-    (
-        "apply {f}/quad.obj -m {f}/not-a-map.png -o {o}.glb --depth 0.1",
-        1,
-        "not-a-map.png: not an extrutool extrusion map",
-    ),
-    ("apply {f}/quad.obj -m {f}/missing.png -o {o}.glb --depth 0.1", 1, "missing.png: no such file"),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0", 2, "--depth: must be a positive number"),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth -0.1", 2, "--depth: must be a positive number"),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth nan", 2, "--depth: must be a positive number"),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --tiles 0,1", 2, "--tiles"),
-    (
-        "apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --outward -2",
-        2,
-        "--outward: must be zero or a positive",
-    ),
-    (
-        "apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --outward 500",
-        2,
-        "outward must be at least 0 and below maxDistance",
-    ),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.gltf --depth 0.1", 2, "must be a .glb file"),
-    ("apply {f}/quad.obj -m {f}/map.png -o {o}.glb --depth 0.1 --color 2,2,2", 2, "--color: invalid colour"),
-    ("preview {f}/missing.glb -o {o}.png", 1, "missing.glb: no such file"),
-    ("preview {f}/junk.glb -o {o}.png", 1, "junk.glb: not a valid glTF file"),
-    ("preview {f}/quad.obj -o {o}.png", 2, "quad.obj: preview renders glTF: give a .glb or .gltf file"),
-    ("preview {f}/quad.glb -o {o}.png --size 0x10", 2, "--size"),
-    ("preview {f}/quad.glb -o {o}.png --eye 0,0,0 --target 0,0,0", 2, "eye and target must differ"),
-    ("preview {f}/quad.glb -o {o}.png --up 0,0,0", 2, "--up: invalid direction"),
-    ("preview {f}/quad.glb -o {o}.png --eye 0,0,0", 2, "camera eye and target must differ"),  # the quad's centre
-    ("preview {f}/quad.glb -o {o}.png --light 0,0,0", 2, "--light: invalid direction"),
-    ("preview {f}/quad.glb -o {o}.png --fov 180", 2, "field of view must be between 0 and 180 degrees"),
-    ("preview {f}/zero-scale.glb -o {o}.png", 1, "zero-scale.glb: node 0: transform is singular"),
-    ("preview {f}/short-matrix.glb -o {o}.png", 1, "short-matrix.glb: node 0: matrix must be 16 finite numbers"),
-    ("preview {f}/bad-color.glb -o {o}.png", 1, "bad-color.glb: material 0: baseColorFactor must be 4 numbers"),
-    ("preview {f}/shared-child.glb -o {o}.png", 1, "appears more than once in the scene's hierarchy"),
-    ("preview {f}/float-indices.glb -o {o}.png", 1, "float-indices.glb: primitive quad/0: indices must be unsigned"),
-    ("preview {f}/bad-index.glb -o {o}.png", 1, "bad-index.glb: accessor index 999 is out of range"),
-    (
-        "preview {f}/future-schema.glb -o {o}.png",
-        1,
-        "future-schema.glb: material 'extrusion': extras.extrutool: schema version 7 is newer",
-    ),
-    ("preview {f}/bad-data-uri.glb -o {o}.png", 1, "bad-data-uri.glb: image 0: data URI is not valid base64"),
-]
-
-
-@pytest.mark.parametrize(("command", "status", "message"), BAD, ids=[c for c, _, _ in BAD])
-def test_bad_input_gives_one_line_and_no_output(files, tmp_path, capfd, command, status, message):
-    output = tmp_path / "out"
-    argv = command.format(f=files, o=output).split()
-    inputs_before = {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
-    code, _, err = _run(argv, capfd)
-    assert code == status, err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and message in lines[0], err
-    assert "Traceback" not in err
-    assert list(tmp_path.iterdir()) == [], "a failed command left a file behind"
-    assert inputs_before == {p.name: p.read_bytes() for p in files.iterdir() if p.is_file()}
 
 
 def test_failed_run_leaves_an_existing_output_untouched(files, tmp_path, capfd):
