@@ -402,7 +402,7 @@ def check_asset_input(reader: GltfReader) -> None:
         mesh = reader.item(gltf.meshes, node.mesh, "mesh")
         for number, primitive in enumerate(mesh.primitives):
             if primitive.mode in (None, 4):
-                triangles += len(_primitive_mesh(reader, primitive, None, f"{mesh.name or node.mesh}/{number}").faces)
+                triangles += len(_primitive_mesh(reader, primitive, None, f"{mesh.name or node.mesh}/{number}").indices)
     if not triangles:
         raise reader.fail("asset has no triangles in its scene")
 

@@ -284,3 +284,22 @@ def test_bench_render_interrupted_keeps_what_it_measured(tmp_path, monkeypatch, 
     assert len(calls) == 1 and "**interrupted**" in text
     assert "| 512x384 | text 512² | 45 | extrusion | 8 |" in text  # the first unit's rows are kept
     assert "| 512x384 | text 512² | 45 | extrusion | 30 |" not in text
+
+
+def test_the_same_input_gives_the_same_bytes_run_after_run(files, tmp_path, gl):
+    """Bake, apply and preview in separate processes, twice each: identical files (asset
+    pipelines cache and diff by content; goldens must not churn)."""
+    commands = {
+        "map.png": ["bake", str(files / "shape.png"), "-o", "{out}"],
+        "map.exr": ["bake", str(files / "shape.png"), "-o", "{out}"],
+        "asset.glb": ["apply", str(files / "quad.obj"), "-m", str(files / "map.png"), "-o", "{out}", "--depth", "0.05"],
+        "view.png": ["preview", str(files / "quad.glb"), "-o", "{out}", "--size", "64x64"],
+    }
+    for name, command in commands.items():
+        written = []
+        for run in range(2):
+            out = tmp_path / f"{run}-{name}"
+            argv = [sys.executable, "-m", "extrutool", *(a.replace("{out}", str(out)) for a in command)]
+            subprocess.run(argv, check=True, capture_output=True)
+            written.append(out.read_bytes())
+        assert written[0] == written[1], f"{name} differs between two runs"
