@@ -22,7 +22,7 @@ from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file, write_bytes_atomic
 from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, check_asset_input, parse_gltf_bytes
 from .images import encode_image
-from .mesh import checked_arrays, vertex_normals
+from .mesh import checked_arrays, given_normals, vertex_normals
 
 GLTF_SUFFIXES = (".glb", ".gltf")
 MESH_FILE_SUFFIXES = (".obj", ".ply", ".stl")
@@ -247,8 +247,8 @@ def _mesh_file_document(path: Path, suffix: str) -> Document:
             continue
         vertices, faces = checked_arrays(geometry, str(node_name), path)
         attributes = pygltflib.Attributes(POSITION=document.add_accessor(vertices.astype(np.float32), bounds=True))
-        if "vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False):
-            given = np.array(geometry.vertex_normals, np.float64)
+        given = given_normals(geometry, len(vertices), str(node_name), path)
+        if given is not None:
             length = np.linalg.norm(given, axis=1, keepdims=True)
             normals = np.where(length > 1e-12, given / np.maximum(length, 1e-30), vertex_normals(vertices, faces))
             attributes.NORMAL = document.add_accessor(normals.astype(np.float32))
@@ -256,6 +256,8 @@ def _mesh_file_document(path: Path, suffix: str) -> Document:
         uv = getattr(visual, "uv", None)
         if uv is not None and len(uv) == len(vertices):
             uv = np.asarray(uv, np.float64)
+            if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
+                raise InputError(f"mesh {node_name!r} has texture coordinates with fewer than 2 components", path)
             if not np.isfinite(uv).all():
                 raise InputError(f"mesh {node_name!r} has NaN or infinite texture coordinates", path)
             # trimesh keeps OBJ's bottom-left UV origin for every format; glTF's is top-left.

@@ -115,11 +115,29 @@ def checked_arrays(geometry: object, name: str, origin: Path) -> tuple[np.ndarra
     """A trimesh geometry's vertices (float64) and faces (int64), checked: finite, in range."""
     vertices = np.asarray(geometry.vertices, np.float64)
     faces = np.asarray(geometry.faces, np.int64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:  # an OBJ "v" line with two numbers
+        raise InputError(f"mesh {name!r} has vertices without 3 coordinates", origin)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"mesh {name!r} has faces that are not triangles", origin)
     if not np.isfinite(vertices).all():
         raise InputError(f"mesh {name!r} has NaN or infinite vertex positions", origin)
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise InputError(f"mesh {name!r} has face indices outside its {len(vertices)} vertices", origin)
     return vertices, faces
+
+
+def given_normals(geometry: object, count: int, name: str, origin: Path) -> np.ndarray | None:
+    """The vertex normals a file gave (None when it gave none), checked: one finite 3-vector
+    per vertex. A malformed "vn" line can leave trimesh with fewer, or with other shapes."""
+    if not ("vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False)):
+        return None
+    try:
+        normals = np.asarray(geometry.vertex_normals, np.float64)
+    except (ValueError, TypeError, IndexError):
+        normals = np.empty((0,))
+    if normals.shape != (count, 3) or not np.isfinite(normals).all():
+        raise InputError(f"mesh {name!r} has normals that do not fit its {count} vertices", origin)
+    return normals
 
 
 def _from_trimesh(geometry: object, matrix: np.ndarray, name: str, origin: Path) -> SurfaceMesh:
@@ -128,14 +146,13 @@ def _from_trimesh(geometry: object, matrix: np.ndarray, name: str, origin: Path)
     if uv is None or len(uv) != len(vertices):
         raise InputError(f"mesh {name!r} has no texture coordinates (TEXCOORD_0); unwrap it first", origin)
     uv = np.asarray(uv, np.float64)
+    if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
+        raise InputError(f"mesh {name!r} has texture coordinates with fewer than 2 components", origin)
     if not np.isfinite(uv).all():
         raise InputError(f"mesh {name!r} has NaN or infinite texture coordinates", origin)
     # trimesh stores UVs with OBJ's bottom-left origin for every format; glTF's is top-left.
     uv_gltf = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
-    normals = None
-    if "vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False):
-        normals = np.asarray(geometry.vertex_normals, np.float64)
-    mesh = surface_mesh(vertices, faces, uv_gltf, normals, name)
+    mesh = surface_mesh(vertices, faces, uv_gltf, given_normals(geometry, len(vertices), name, origin), name)
     if np.allclose(matrix, np.eye(4)):
         return mesh
     if not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:

@@ -27,6 +27,7 @@ from extrutool.errors import ExtrutoolError
 from extrutool.extrusion_map import load_map
 from extrutool.gltf_io import load_scene
 from extrutool.images import read_image
+from extrutool.mesh import load_mesh
 
 from .conftest import deliberately_invalid
 
@@ -57,6 +58,7 @@ READERS: dict[str, tuple[str, bytes, Callable[[Path], object]]] = {
     "scene-gltf": (".gltf", _gltf_with_data_uris(GOOD_GLB), load_scene),
     "document-glb": (".glb", GOOD_GLB, load_document),
     "document-obj": (".obj", (CORPUS / "good" / "quad.obj").read_bytes(), load_document),
+    "mesh-obj": (".obj", (CORPUS / "good" / "quad.obj").read_bytes(), load_mesh),
 }
 
 edits = st.lists(
