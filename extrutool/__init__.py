@@ -23,6 +23,7 @@ _os.environ.setdefault(
 )
 
 from .apply import ExtrudedAsset, apply, asset_to_glb, save_asset
+from .atlas import MapAtlas, load_atlas, pack_atlas, save_atlas
 from .bake import bake, shape_mask
 from .camera import Camera, frame_bounds, orbit
 from .document import Document, load_document

@@ -76,9 +76,10 @@ def _exact(mask: np.ndarray) -> Distances:
     return Distances(_snapped_to_integer_squares(outside), inside.astype(np.float32, copy=False))
 
 
-#: Below this distance a float32 square root of an integer is recovered exactly by rounding its
-#: square (the error in d² stays under a quarter); beyond it values are left as OpenCV gives them.
-_SNAP_LIMIT = 2048.0
+#: Below this distance rounding the square of a float32 square root (one ulp off at most) gives
+#: back its integer (the error in d² stays under a quarter); beyond, values stay as OpenCV gives
+#: them. Distances are clamped far below it anyway (max_distance).
+_SNAP_LIMIT = 1024.0
 
 
 def _snapped_to_integer_squares(distance: np.ndarray) -> np.ndarray:

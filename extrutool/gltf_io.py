@@ -22,6 +22,7 @@ import pygltflib
 from .camera import Camera
 from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file
+from .gltf_schema import check_document_types
 from .images import decode_image_bytes
 from .material import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
 from .mesh import SurfaceMesh, surface_mesh
@@ -52,6 +53,9 @@ class Scene:
     primitives: tuple[Primitive, ...]
     #: The asset's own perspective cameras by node name (or camera name), in world space.
     cameras: Mapping[str, Camera] = field(default_factory=dict, compare=False)
+    #: Cameras the asset names but extrutool cannot look through, with the reason (an
+    #: orthographic one, a yfov out of range): refused when asked for, harmless otherwise.
+    camera_problems: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -282,16 +286,18 @@ def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | 
             if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
                 raise ValueError("GLB header length does not match the file size")
             gltf = pygltflib.GLTF2.load_from_bytes(data)
-            return gltf, gltf.binary_blob()
-        json.loads(data.decode("utf-8"))
-        gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
-        return gltf, None
+            blob = gltf.binary_blob()
+        else:
+            json.loads(data.decode("utf-8"))
+            gltf, blob = pygltflib.GLTF2.from_json(data.decode("utf-8")), None
     except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
         detail = (
             misnamed(path, ("a binary glTF asset (.glb)",))
             or f" ({str(error).splitlines()[0][:160] or type(error).__name__})"
         )
         raise InputError(f"not a valid glTF file{detail}", path) from None
+    check_document_types(gltf, path)
+    return gltf, blob
 
 
 def scene_nodes(reader: GltfReader):
@@ -369,11 +375,15 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
         return materials[index]
 
     cameras: dict[str, Camera] = {}
+    camera_problems: dict[str, str] = {}
     for node_index, node, matrix in scene_nodes(reader):
         if node.camera is not None:
-            named = _node_camera(reader, node, node_index, matrix)
-            if named is not None and named[0] not in cameras:
-                cameras[named[0]] = named[1]
+            name, view = _node_camera(reader, node, node_index, matrix)
+            if name not in cameras and name not in camera_problems:
+                if isinstance(view, Camera):
+                    cameras[name] = view
+                else:
+                    camera_problems[name] = view
         if node.mesh is not None:
             mesh = reader.item(gltf.meshes, node.mesh, "mesh")
             for number, primitive in enumerate(mesh.primitives):
@@ -384,46 +394,46 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
                 primitives.append(Primitive(built.transformed(matrix), color, extrusion, pixels, double_sided))
     if not primitives:
         raise InputError("asset has no triangle meshes to render", p)
-    return Scene(tuple(primitives), cameras)
+    return Scene(tuple(primitives), cameras, camera_problems)
 
 
 def check_asset_input(reader: GltfReader) -> None:
-    """The checks :func:`load_scene` makes, for commands that rewrite an asset (apply, unwrap):
-    every triangle primitive of the default scene decodes (accessors within their buffers,
-    indices within the vertices, finite positions), every material's extrutool extras parse
-    (a newer schema is refused rather than overwritten), and there is something to work on."""
+    """The checks :func:`load_scene` makes, for commands that rewrite an asset (apply, unwrap),
+    over everything they rewrite: every triangle primitive of every mesh decodes (accessors
+    within their buffers, indices within the vertices, finite positions), the scene's node
+    hierarchy is sound, every material's extrutool extras parse (a newer schema is refused
+    rather than overwritten), and there is something to work on."""
     gltf = reader.gltf
     for index, material in enumerate(gltf.materials or []):
         material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
+    for _ in scene_nodes(reader):
+        pass  # transforms and hierarchy (no cycles, no shared children)
     triangles = 0
-    for _, node, _ in scene_nodes(reader):
-        if node.mesh is None:
-            continue
-        mesh = reader.item(gltf.meshes, node.mesh, "mesh")
+    for index, mesh in enumerate(gltf.meshes or []):
         for number, primitive in enumerate(mesh.primitives):
             if primitive.mode in (None, 4):
-                triangles += len(_primitive_mesh(reader, primitive, None, f"{mesh.name or node.mesh}/{number}").indices)
+                triangles += len(_primitive_mesh(reader, primitive, None, f"{mesh.name or index}/{number}").indices)
     if not triangles:
-        raise reader.fail("asset has no triangles in its scene")
+        raise reader.fail("asset has no triangles")
 
 
 def _node_camera(
     reader: GltfReader, node: pygltflib.Node, node_index: int, matrix: np.ndarray
-) -> tuple[str, Camera] | None:
-    """A node's perspective camera as (name, Camera); None for orthographic ones (the renderer
-    draws perspective only). glTF cameras look down their local -Z with +Y up."""
+) -> tuple[str, Camera | str]:
+    """A node's camera as (name, Camera), or (name, why it cannot be used). glTF cameras look
+    down their local -Z with +Y up."""
     camera = reader.item(reader.gltf.cameras, node.camera, "camera")
     name = node.name or camera.name or f"camera-{node_index}"
     if camera.type != "perspective" or camera.perspective is None:
-        return None
+        return name, f"is {camera.type or 'untyped'}; previews look through perspective cameras only"
     perspective = camera.perspective
     yfov = _numbers([perspective.yfov], 1)
     if yfov is None or not 0.0 < float(yfov[0]) < math.pi:
-        raise reader.fail(f"camera {name!r}: yfov must be an angle between 0 and pi radians")
+        return name, f"has yfov {perspective.yfov!r}: it must be an angle between 0 and pi radians"
     eye = matrix[:3, 3]
     forward, up = -matrix[:3, 2], matrix[:3, 1]
     if not (np.linalg.norm(forward) > 0.0 and np.linalg.norm(np.cross(forward, up)) > 0.0):
-        raise reader.fail(f"camera {name!r}: its node's transform collapses the view direction")
+        return name, "has a node transform that collapses its view direction"
     near = _numbers([perspective.znear], 1) if perspective.znear is not None else None
     far = _numbers([perspective.zfar], 1) if perspective.zfar is not None else None
     try:
@@ -436,7 +446,7 @@ def _node_camera(
             far=float(far[0]) if far is not None and near is not None and far[0] > near[0] else None,
         )
     except UsageError as error:
-        raise reader.fail(f"camera {name!r}: {error}") from None
+        return name, f"cannot be used ({error})"
     return name, view
 
 
@@ -444,7 +454,7 @@ def _primitive_mesh(
     reader: GltfReader, primitive: pygltflib.Primitive, extrusion: ExtrusionMaterial | None, name: str
 ) -> SurfaceMesh:
     attributes = primitive.attributes
-    if attributes.POSITION is None:
+    if attributes is None or attributes.POSITION is None:
         raise reader.fail(f"primitive {name} has no POSITION")
     positions = reader.accessor(attributes.POSITION, ("VEC3",)).astype(np.float32)
     count = len(positions)

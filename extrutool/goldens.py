@@ -14,6 +14,7 @@ No pytest here: :mod:`extrutool.pytest_plugin` is the thin layer over it.
 from __future__ import annotations
 
 import os
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,23 +152,38 @@ class Mismatch:
     view: str
     golden: Path
     comparison: Comparison | None  # None: the render and the golden differ in size
-    images: tuple[Path, ...]  # actual, expected, difference, all three side by side
+    images: tuple[Path, ...]  # actual, expected, then (same size) difference and all three side by side
+    detail: str = ""  # what differs, for a size mismatch
+
+    def describe(self) -> str:
+        return self.detail if self.comparison is None else self.comparison.describe()
 
 
 def write_mismatch(
     view: str, golden: Path, expected: np.ndarray, actual: np.ndarray, comparison: Comparison | None, folder: Path
 ) -> Mismatch:
-    """Write actual, expected and difference images, and the three side by side, to ``folder``."""
+    """Write actual, expected and difference images, and the three side by side, to ``folder``
+    as ``<file stem>-actual.png``...; the stem is ``view`` with anything but letters, digits,
+    '.', '_' and '-' replaced, so a view's name cannot leave the folder."""
     folder.mkdir(parents=True, exist_ok=True)
-    images = [
-        write_image(actual, folder / f"{view}-actual.png"),
-        write_image(expected, folder / f"{view}-expected.png"),
-    ]
-    if comparison is not None:
+    stem = safe_name(view)
+    images = [write_image(actual, folder / f"{stem}-actual.png")]
+    images.append(write_image(expected, folder / f"{stem}-expected.png"))
+    detail = ""
+    if comparison is None:
+        detail = (
+            f"the render is {actual.shape[1]}x{actual.shape[0]}, the golden {expected.shape[1]}x{expected.shape[0]}"
+        )
+    else:
         difference = difference_image(expected, actual)
-        images.append(write_image(difference, folder / f"{view}-diff.png"))
-        images.append(write_image(side_by_side([expected, actual, difference]), folder / f"{view}-compare.png"))
-    return Mismatch(view, golden, comparison, tuple(images))
+        images.append(write_image(difference, folder / f"{stem}-diff.png"))
+        images.append(write_image(side_by_side([expected, actual, difference]), folder / f"{stem}-compare.png"))
+    return Mismatch(view, golden, comparison, tuple(images), detail)
+
+
+def safe_name(name: str) -> str:
+    """``name`` as one path component: runs of other characters become '-'."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", name).strip("-.") or "view"
 
 
 def check_renders(
@@ -191,3 +207,8 @@ def check_renders(
         if not comparison.passes(tolerance):
             mismatches.append(write_mismatch(view, path, expected, actual, comparison, failures))
     return missing, mismatches
+
+
+def require_flip() -> None:
+    """Raise the install hint now, not at the first mismatch, when FLIP is missing."""
+    _flip()

@@ -144,6 +144,8 @@ def named_views(
     for name in wanted:
         if name in scene.cameras:
             views[name] = scene.cameras[name]
+        elif name in scene.camera_problems:
+            raise UsageError(f"the asset's camera {name!r} {scene.camera_problems[name]}")
         elif name in STANDARD_VIEWS:
             views[name] = standard_view(name, scene.bounds, aspect, fov_deg=fov_deg)
         else:

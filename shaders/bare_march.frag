@@ -34,7 +34,7 @@ void main() {
             discard;
         }
         if (!hit.top) {
-            vec2 g = textureLod(u_map_linear, hit.p.xy, 0.0).rg * 2.0 - 1.0;
+            vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
             vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
         }

@@ -50,38 +50,43 @@ uniform bool u_map_repeats;  // the map's edges wrap (tiled or tileable), else t
 const float SQRT2 = 1.41421356;
 const float MIN_OUTWARD_STEP = 0.25;
 
-// The interpolation is done here in float, not by the texture unit: filtering hardware weighs
+// 8-bit maps store distances floored to a level (max_distance / 255): a stored outside distance
+// lies up to a level below the true one, so the level set would sit up to a level too far out.
+// Half a level back centres it (u_level_bias texels; 0 for float maps, whose levels are
+// negligible). Shape texels store exactly 0 and get no bias: a width below half a level must
+// still leave the shape itself solid.
+uniform float u_level_bias;
+
+// Bilinear interpolation in float, here, not by the texture unit: filtering hardware weighs
 // texels with fixed-point fractions (8 bits or fewer), so where the level set crosses a texel,
 // and with it the outline of every outward extrusion, would depend on the driver (measured with
 // extrutool bench goldens: 1.5-2% of pixels visibly different between llvmpipe and softpipe).
+// Texels are indexed within the copy of the map that p lies in (UVs may sit in any unit
+// square); across its edges they wrap when the map repeats, else they clamp. Integer wrapping:
+// a float mod() may round k * size mod size to size on hardware that divides by reciprocal.
 float outward_distance(vec2 p, vec2 sample_limit) {
-    vec2 texel = min(p, sample_limit) * u_map_size - 0.5;
+    vec2 q = min(p, sample_limit);
+    vec2 texel = (q - floor(q)) * u_map_size - 0.5;
     vec2 lo = floor(texel);
     vec2 f = texel - lo;
-    vec2 hi = lo + 1.0;
-    if (u_map_repeats) {
-        lo = mod(lo, u_map_size);
-        hi = mod(hi, u_map_size);
-    } else {
-        lo = clamp(lo, vec2(0.0), u_map_size - 1.0);
-        hi = clamp(hi, vec2(0.0), u_map_size - 1.0);
-    }
+    ivec2 size = ivec2(u_map_size);
     ivec2 a = ivec2(lo);
-    ivec2 b = ivec2(hi);
-    float d00 = texelFetch(u_map_nearest, a, 0).b;
-    float d10 = texelFetch(u_map_nearest, ivec2(b.x, a.y), 0).b;
-    float d01 = texelFetch(u_map_nearest, ivec2(a.x, b.y), 0).b;
-    float d11 = texelFetch(u_map_nearest, b, 0).b;
-    return mix(mix(d00, d10, f.x), mix(d01, d11, f.x), f.y);
+    ivec2 b = a + 1;
+    if (u_map_repeats) {
+        a = (a + size) % size;
+        b = b % size;
+    } else {
+        a = clamp(a, ivec2(0), size - 1);
+        b = clamp(b, ivec2(0), size - 1);
+    }
+    vec4 stored = vec4(texelFetch(u_map_nearest, a, 0).b, texelFetch(u_map_nearest, ivec2(b.x, a.y), 0).b,
+                       texelFetch(u_map_nearest, ivec2(a.x, b.y), 0).b, texelFetch(u_map_nearest, b, 0).b);
+    vec4 d = stored * u_max_distance + step(1e-6, stored) * u_level_bias;
+    return mix(mix(d.x, d.y, f.x), mix(d.z, d.w, f.x), f.y);
 }
 
-// 8-bit maps store distances floored to a level (max_distance / 255): the stored field lies up
-// to a level below the true one, so its level set would sit up to a level too far out. Half a
-// level back centres it (u_level_bias; 0 for float maps, whose levels are negligible).
-uniform float u_level_bias;
-
 float outward_level(vec2 p, vec2 sample_limit) {
-    return outward_distance(p, sample_limit) * u_max_distance + u_level_bias - u_outward;
+    return outward_distance(p, sample_limit) - u_outward;
 }
 #endif
 

@@ -125,8 +125,10 @@ void main() {
 #endif
         if (!hit.top) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
-            // it is (W gx, H gy, 0), and covectors go to world space by the transpose.
-            vec2 g = textureLod(u_map_linear, hit.p.xy, 0.0).rg * 2.0 - 1.0;
+            // it is (W gx, H gy, 0), and covectors go to world space by the transpose. It is
+            // read within the map copy the hit lies in: a map that does not repeat clamps at
+            // its edges, and its UVs may sit in any unit square.
+            vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
             vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
 #ifdef FEATURE_SHADOWS

@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import json
+import warnings
 from pathlib import Path
 
 import pytest
 
 from extrutool.cli import main
+from extrutool.document import load_document
+from extrutool.errors import ExtrutoolError
+from extrutool.gltf_io import load_scene
+from extrutool.images import read_image
 
 from .conftest import deliberately_invalid
 from .corpus import make_corpus
@@ -31,7 +37,7 @@ PREVIEW = "preview {good}/quad.glb -o {out}.png --size 32x32"
 UNWRAP = "unwrap {good}/quad.obj -o {out}.glb"
 
 # (command line: {bad}, {good} corpus folders, {out} the output's path without suffix;
-#  exit status; text the one line must hold; the file it must name)
+#  exit status; text the one line must hold, or a tuple of alternatives; the file it must name)
 CASES = [
     # Files that are missing, empty, truncated, mis-named, or not files at all.
     ("bake {bad}/missing.png -o {out}.png", 1, "no such file", "missing.png"),
@@ -57,12 +63,17 @@ CASES = [
     ("validate {bad}/truncated.glb", 1, "not a valid glTF file", "truncated.glb"),
     # Images of no pixels, of a huge declared size, with the wrong channels; a shape with none.
     ("bake {bad}/zero-width.png -o {out}.png", 1, "not a readable image", "zero-width.png"),
-    ("bake {bad}/huge-declared.png -o {out}.png", 1, "image", "huge-declared.png"),
+    ("bake {bad}/huge-declared.png -o {out}.png", 1, ("MB image", "larger than the limit"), "huge-declared.png"),
     ("bake {bad}/five-channels.tif -o {out}.png", 1, "image has 5 channels", "five-channels.tif"),
     ("bake {bad}/all-black.png -o {out}.png", 1, "shape is empty", "all-black.png"),
     ("apply {good}/quad.obj -m {bad}/rgb-not-a-map.png -o {out}.glb --depth 0.05", 1, "has 3", "rgb-not-a-map.png"),
     ("apply {good}/quad.obj -m {bad}/grey-alpha.png -o {out}.glb --depth 0.05", 1, "has 2", "grey-alpha.png"),
-    ("apply {good}/quad.obj -m {bad}/huge-declared.png -o {out}.glb --depth 0.05", 1, "image", "huge-declared.png"),
+    (
+        "apply {good}/quad.obj -m {bad}/huge-declared.png -o {out}.glb --depth 0.05",
+        1,
+        ("MB image", "larger than the limit"),
+        "huge-declared.png",
+    ),
     (
         "apply {good}/quad.obj -m {good}/shape.png -o {out}.glb --depth 0.05",
         1,
@@ -122,7 +133,7 @@ CASES = [
     ),
     ("preview {bad}/float-indices.glb -o {out}.png", 1, "indices must be unsigned", "float-indices.glb"),
     ("preview {bad}/no-meshes.glb -o {out}.png", 1, "no triangle meshes", "no-meshes.glb"),
-    ("apply {bad}/no-meshes.glb -m {good}/map.png -o {out}.glb --depth 0.05", 1, "no triangles", "no-meshes.glb"),
+    ("apply {bad}/no-meshes.glb -m {good}/map.png -o {out}.glb --depth 0.05", 1, "no triangle", "no-meshes.glb"),
     ("preview {bad}/zero-scale.glb -o {out}.png", 1, "transform is singular", "zero-scale.glb"),
     ("preview {bad}/short-matrix.glb -o {out}.png", 1, "matrix must be 16 finite numbers", "short-matrix.glb"),
     ("preview {bad}/shared-child.glb -o {out}.png", 1, "more than once in the scene's hierarchy", "shared-child.glb"),
@@ -231,11 +242,33 @@ def test_the_corpus_is_large_enough():
     assert used == {p.name for p in BAD.iterdir()}, "corpus files no case uses"
 
 
-def test_the_committed_corpus_is_what_the_generator_makes():
+def _verdict(path: Path) -> str:
+    """What extrutool's readers make of a file: "ok", or the problem (without the path)."""
+    readers = {".png": read_image, ".tif": read_image, ".glb": load_scene, ".obj": load_document}
+    reader = readers.get(path.suffix, lambda p: json.loads(p.read_bytes()))
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            reader(path)
+    except ExtrutoolError as error:
+        return error.message
+    except ValueError as error:  # the JSON files
+        return type(error).__name__
+    return "ok"
+
+
+def test_the_committed_corpus_is_what_the_generator_makes(tmp_path):
+    """Regenerated, every file reads the same way as the committed one. (Not byte for byte: the
+    bytes of PNGs and .glb files change with OpenImageIO's and pygltflib's versions.)"""
     good = make_corpus.good_inputs()
-    assert _digest(GOOD) == {name: hashlib.sha256(data).hexdigest() for name, data in good.items()}
     bad = make_corpus.bad_inputs(good)
-    assert _digest(BAD) == {name: hashlib.sha256(data).hexdigest() for name, data in bad.items()}
+    for folder, files in ((GOOD, good), (BAD, bad)):
+        assert {p.name for p in folder.iterdir()} == set(files)
+        fresh = tmp_path / folder.name
+        make_corpus.write(fresh, files)
+        for name in files:
+            deliberately_invalid(fresh / name)
+            assert _verdict(fresh / name) == _verdict(folder / name), name
 
 
 @pytest.mark.parametrize("existing", [False, True], ids=["no-output-yet", "output-exists"])
@@ -256,7 +289,7 @@ def test_bad_input(gl, tmp_path, capfd, corpus_digest, command, status, message,
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     assert lines[0].startswith("extrutool: error: ") and "Traceback" not in err
-    assert message in lines[0], lines[0]
+    assert any(m in lines[0] for m in ((message,) if isinstance(message, str) else message)), lines[0]
     if names is not None:
         assert names in lines[0], f"the message does not name {names}: {lines[0]}"
     assert sorted(tmp_path.iterdir()) == before, "a failed command left a file behind"

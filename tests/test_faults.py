@@ -38,7 +38,7 @@ def _temporaries(folder: Path, target: Path) -> list[Path]:
 
 def _kill_while_writing(argv: list[str], folder: Path, target: Path, delay: float) -> bool:
     """Run ``argv``; SIGKILL it ``delay`` seconds after its temporary output appears. Returns
-    whether the kill landed before the command finished."""
+    whether the kill landed while the temporary file was still there (mid-write)."""
     process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
@@ -47,15 +47,18 @@ def _kill_while_writing(argv: list[str], folder: Path, target: Path, delay: floa
                 return False
             time.sleep(0.0005)
         time.sleep(delay)
-        if process.poll() is not None:
-            return False
+        mid_write = bool(_temporaries(folder, target)) and process.poll() is None
         process.send_signal(signal.SIGKILL)
         process.wait()
-        return True
+        return mid_write
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
+
+
+def _complete_map(path: Path) -> bool:
+    return read_image(path).pixels.shape == (2048, 2048, 4)
 
 
 @pytest.mark.parametrize("existing", [True, False], ids=["over-an-old-map", "no-old-map"])
@@ -68,18 +71,23 @@ def test_a_bake_killed_mid_write_leaves_the_old_file_or_none(big_shape, tmp_path
     argv = [sys.executable, "-m", "extrutool", "bake", str(big_shape), "-o", str(target)]
     landed = 0
     for delay in KILL_DELAYS_S:
-        landed += _kill_while_writing(argv, tmp_path, target, delay)
-        if existing:
-            assert target.read_bytes() == old, f"killed {delay} s into the write, the old map changed"
-        else:
-            assert not target.exists(), f"killed {delay} s into the write, a map appeared"
+        mid_write = _kill_while_writing(argv, tmp_path, target, delay)
+        landed += mid_write
+        # Killed mid-write: the old map, or none. Killed after the rename (a fast machine): the
+        # whole new one. Never anything in between.
+        if existing and target.read_bytes() != old:
+            assert not mid_write and _complete_map(target), f"killed {delay} s into the write: a partial map"
+            target.write_bytes(old)
+        elif not existing and target.exists():
+            assert not mid_write and _complete_map(target), f"killed {delay} s into the write: a partial map"
+            target.unlink()
         for leftover in _temporaries(tmp_path, target):  # what a SIGKILL cannot clean up: hidden, never the target
             assert leftover.name.endswith(".tmp.png")
             leftover.unlink()
-    assert landed >= 2, "the kills came too late to test anything"
+    assert landed >= 2, "too few kills landed mid-write to test anything"
     # And left alone, the same command replaces the file whole.
     subprocess.run(argv, check=True, capture_output=True)
-    assert read_image(target).pixels.shape == (2048, 2048, 4)
+    assert _complete_map(target)
     assert not _temporaries(tmp_path, target)
 
 

@@ -15,7 +15,7 @@ from extrutool import builtin
 from extrutool.errors import InputError
 from extrutool.material import EXTRAS_KEY, SCHEMA_VERSION, material_from_extras
 
-from .conftest import assert_valid_gltf
+from .conftest import assert_valid_gltf, deliberately_invalid
 
 
 @pytest.fixture(scope="module")
@@ -136,3 +136,64 @@ def test_plain_gltf_text_with_embedded_buffer_renders(gl, tmp_path, emap):
     )
     rgba = extrutool.preview(path, size=(64, 64))
     assert (rgba[..., 3] > 0).mean() > 0.2 and rgba[0, 0, 3] == 0
+
+
+def test_the_assets_own_cameras_by_name(tmp_path):
+    """Perspective camera nodes become named views in world space (looking down the node's -Z,
+    +Y up, yfov in radians); ones the preview cannot use are refused only when asked for."""
+    from extrutool.errors import UsageError
+    from extrutool.preview import named_views
+
+    path = tmp_path / "cameras.glb"
+    extrutool.save_asset(
+        extrutool.apply(builtin.quad(), extrutool.bake(builtin.shape_sheet_image(32)), depth=0.05), path
+    )
+    gltf = pygltflib.GLTF2().load(str(path))
+    gltf.cameras = [
+        pygltflib.Camera(type="perspective", perspective=pygltflib.Perspective(yfov=0.6, znear=0.1, zfar=50.0)),
+        pygltflib.Camera(type="orthographic", orthographic=pygltflib.Orthographic(xmag=1, ymag=1, znear=0, zfar=9)),
+        pygltflib.Camera(type="perspective", perspective=pygltflib.Perspective(yfov=45.0, znear=0.1)),  # degrees
+    ]
+    turn = [0.0, np.sin(np.pi / 4), 0.0, np.cos(np.pi / 4)]  # 90 degrees about +Y: looks down -X
+    parent = pygltflib.Node(translation=[0.0, 1.0, 0.0], children=[len(gltf.nodes) + 1])
+    gltf.nodes += [
+        parent,
+        pygltflib.Node(name="side", camera=0, translation=[2.0, 0.0, 0.0], rotation=turn),
+        pygltflib.Node(name="plan", camera=1),
+        pygltflib.Node(name="wide", camera=2, translation=[0.0, 0.0, 3.0]),
+    ]
+    gltf.scenes[0].nodes += [len(gltf.nodes) - 4, len(gltf.nodes) - 2, len(gltf.nodes) - 1]
+    gltf.save_binary(str(deliberately_invalid(path)))  # a yfov of 45 radians: the validator warns
+
+    scene = extrutool.load_scene(path)  # the unusable cameras do not stop the asset rendering
+    side = scene.cameras["side"]
+    np.testing.assert_allclose(side.eye, (2.0, 1.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(np.subtract(side.target, side.eye), (-1.0, 0.0, 0.0), atol=1e-9)
+    np.testing.assert_allclose(side.up, (0.0, 1.0, 0.0), atol=1e-9)
+    assert side.fov_deg == pytest.approx(np.degrees(0.6)) and (side.near, side.far) == (0.1, 50.0)
+    assert named_views(scene, ["side"])["side"] == side
+    for name, problem in (("plan", "orthographic"), ("wide", "yfov 45.0")):
+        with pytest.raises(UsageError, match=problem):
+            named_views(scene, name)
+    with pytest.raises(UsageError, match="the asset's cameras: side; standard views: three-quarter"):
+        named_views(scene, "villain")
+
+
+def test_standard_views_frame_the_asset_and_turned_cameras_keep_their_distance():
+    from extrutool.camera import STANDARD_VIEWS, standard_view
+
+    bounds = np.array([[-1.0, -0.5, -0.2], [3.0, 1.5, 0.4]])
+    corners = np.array([[x, y, z, 1.0] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
+    for name, (direction, _) in STANDARD_VIEWS.items():
+        camera = standard_view(name, bounds, 1.5).with_clip_planes(bounds)
+        clip = camera.view_projection(1.5) @ corners.T
+        ndc = clip[:3] / clip[3]
+        assert (np.abs(ndc[:2]) <= 1.0).all(), name  # every corner on screen
+        offset = np.subtract(camera.eye, camera.target)
+        np.testing.assert_allclose(offset / np.linalg.norm(offset), direction, atol=1e-9)
+    camera = standard_view("front", bounds)
+    turned = camera.turned(1.0)
+    before, after = np.subtract(camera.eye, camera.target), np.subtract(turned.eye, turned.target)
+    assert np.linalg.norm(after) == pytest.approx(np.linalg.norm(before))
+    angle = np.degrees(np.arccos(np.dot(before, after) / np.linalg.norm(before) ** 2))
+    assert angle == pytest.approx(1.0) and turned.target == camera.target

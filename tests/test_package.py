@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+import extrutool
 from extrutool import builtin
 from extrutool.demo import run_demo
 from extrutool.images import read_image
@@ -89,3 +90,8 @@ def test_demo_figures_show_the_papers_effects(gl, tmp_path):
     # Figure 3: the iterations view draws every marched fragment, the shading only hits.
     shading, iterations = figure_3[:, :width, 3], figure_3[:, width:, 3]
     assert (iterations > 0).sum() > (shading > 0).sum()
+
+
+def test_every_name_the_package_exports_exists():
+    missing = [name for name in extrutool.__all__ if not hasattr(extrutool, name)]
+    assert not missing

@@ -437,3 +437,27 @@ def test_tangents_follow_the_uv_set_the_normal_map_reads(tmp_path, emap):
     quad = builtin.quad()
     expected = vertex_tangents(quad.positions, quad.normals, quad.uvs[:, ::-1].copy(), quad.indices)
     np.testing.assert_allclose(tangents, expected, atol=1e-6)
+
+
+def test_meshes_outside_every_scene_are_checked_and_rewritten(tmp_path):
+    """glTF allows meshes no scene uses (a library file): apply and unwrap rewrite every mesh, so
+    they check every mesh, not only the scene's."""
+    quad = tmp_path / "quad.glb"
+    extrutool.save_asset(
+        extrutool.apply(builtin.quad(), extrutool.bake(builtin.shape_sheet_image(64)), depth=0.05), quad
+    )
+    gltf = pygltflib.GLTF2().load(str(quad))
+    gltf.scenes, gltf.scene = [], None
+    library = deliberately_invalid(tmp_path / "library.glb")  # no scene: the validator warns
+    gltf.save_binary(str(library))
+    argv = ["apply", str(library), "-m", str(tmp_path / "m.png"), "-o", str(tmp_path / "out.glb"), "--depth", "0.1"]
+    extrutool.save_map(extrutool.bake(builtin.shape_sheet_image(64)), tmp_path / "m.png")
+    assert main(argv) == 0
+    deliberately_invalid(tmp_path / "out.glb")
+    written = pygltflib.GLTF2().load(str(tmp_path / "out.glb"))
+    assert written.materials[0].extras[EXTRAS_KEY]["depth"] == 0.1
+    # The same library with a broken index accessor in its unused mesh is refused.
+    gltf.meshes[0].primitives[0].indices = 999
+    gltf.save_binary(str(library))
+    assert main([*argv[:-4], "-o", str(tmp_path / "out2.glb"), "--depth", "0.1"]) == 1
+    assert not (tmp_path / "out2.glb").exists()

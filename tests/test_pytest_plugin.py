@@ -4,13 +4,16 @@ as the repository's CI would)."""
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pygltflib
 
 import extrutool
 from extrutool import builtin
+from extrutool.camera import Camera
 from extrutool.goldens import read_golden
 
 THREE_LINE_TEST = """
@@ -34,7 +37,7 @@ def _run(pytester, *args: str):
 def test_an_asset_repository_gets_goldens_and_a_readable_diff(gl, pytester):
     _write_asset(pytester.path, 0.05)
     pytester.makepyfile(test_asset=THREE_LINE_TEST)
-    goldens = pytester.path / "goldens" / "test_plane"
+    goldens = pytester.path / "goldens" / "test_asset" / "test_plane"
 
     missing = _run(pytester)
     missing.assert_outcomes(failed=1)
@@ -88,9 +91,41 @@ def test_unknown_camera(extrutool_golden):
 """
     )
     _run(pytester, "--extrutool-update-goldens", "-k", "not unknown").assert_outcomes(passed=2)
-    assert (pytester.path / "goldens" / "test_own_camera" / "hero.png").is_file()
+    hero = pytester.path / "goldens" / "test_asset" / "test_own_camera" / "hero.png"
+    # It looks through the glTF camera: the same picture as that camera given by hand.
+    rotation = np.array([0.2, 0.0, 0.0, 0.98]) / np.linalg.norm([0.2, 0.0, 0.0, 0.98])
+    x, y, z, w = rotation
+    matrix = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    eye = np.array([0.0, -0.6, 1.6])
+    by_hand = Camera(tuple(eye), tuple(eye - matrix[:, 2]), tuple(matrix[:, 1]), math.degrees(0.7), near=0.05)
+    expected = extrutool.preview_views(path, {"hero": by_hand}, size=(256, 256))["hero"]
+    assert np.array_equal(read_golden(hero), expected)
+    assert (expected[..., 3] > 0).mean() > 0.05  # and it sees the plane
     _write_asset(pytester.path, 0.08)  # deeper, and the camera is gone: the lenient test still passes
     result = _run(pytester)
     result.assert_outcomes(passed=1, failed=2)
     result.stdout.fnmatch_lines(["*no camera named 'villain'*standard views: three-quarter, front*"])
     result.stdout.fnmatch_lines(["*no camera named 'hero' (the asset has none*"])
+
+
+def test_tests_of_one_name_in_two_modules_keep_their_own_goldens(gl, pytester):
+    _write_asset(pytester.path, 0.05)
+    for module, view in (("test_front", "front"), ("test_top", "top")):
+        pytester.makepyfile(
+            **{module: f"def test_plane(extrutool_golden):\n    extrutool_golden.check('assets/plane.glb', '{view}')\n"}
+        )
+    _run(pytester, "--extrutool-update-goldens").assert_outcomes(passed=2)
+    _run(pytester).assert_outcomes(passed=2)
+    assert (pytester.path / "goldens" / "test_front" / "test_plane" / "front.png").is_file()
+    assert (pytester.path / "goldens" / "test_top" / "test_plane" / "top.png").is_file()
+
+
+def test_a_suite_that_does_not_use_the_plugin_does_not_import_extrutool(pytester):
+    pytester.makepyfile(test_other="import sys\n\ndef test_other():\n    assert 'extrutool' not in sys.modules\n")
+    _run(pytester).assert_outcomes(passed=1)

@@ -779,3 +779,40 @@ def test_the_benchmarks_exact_cast_matches_the_real_solid(gl, sheet):
         both = truth.hit & np.isfinite(real[..., 0])
         angles = np.degrees(np.arccos(np.clip(np.sum(truth.normal[both] * real[both], axis=-1), -1.0, 1.0)))
         assert np.mean(angles < 1.0) >= 0.998, theta
+
+
+@pytest.mark.parametrize("outward", [0.0, 2.0])
+def test_uvs_in_another_unit_square_render_the_same(gl, tmp_path, outward):
+    """A map that does not repeat, on UVs shifted by whole units (glTF allows any UV range):
+    the same picture. Its bilinear reads (wall normals, the outward level set) are made within
+    the copy the hit lies in; clamping absolute coordinates would read only the edge texels."""
+    emap = extrutool.bake(builtin.shape_sheet_image(128))
+    camera = _camera(40.0, 20.0)
+    images = []
+    for shift in (0.0, 1.0, -1.0, 3.0):
+        quad = _quad_with_uvs([(u + shift, v - shift) for u, v in UPRIGHT])
+        path = tmp_path / f"shifted-{shift:g}.glb"
+        extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH, outward=outward), path)
+        images.append(extrutool.preview(path, size=SIZE, camera=camera))
+    covered = images[0][..., 3] > 0
+    assert 0.05 < covered.mean() < 0.9
+    for image in images[1:]:
+        differs = np.abs(image.astype(int) - images[0].astype(int)).max(axis=-1) > 2
+        assert differs.mean() < 1e-3, differs.mean()
+
+
+def test_an_outward_width_below_half_a_level_keeps_the_shape(gl, tmp_path):
+    """8-bit distances are read half a level up, but shape texels (0) are not: a width smaller
+    than that still draws the shape (the level set that far from the shape's texel centres, a
+    little inside its texel squares), never nothing; and the solid only grows with the width."""
+    emap = extrutool.bake(builtin.shape_sheet_image(128))  # levels of 64/255 texel: bias 0.125
+    quad = _quad_with_uvs(UPRIGHT)
+    covered = {}
+    for outward in (0.0, 0.05, 0.1, 0.5, 1.0):
+        path = tmp_path / f"outward-{outward:g}.glb"
+        extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH, outward=outward), path)
+        covered[outward] = extrutool.preview(path, size=SIZE, camera=_camera(30.0))[..., 3] > 0
+    assert covered[0.05].sum() > 0.85 * covered[0.0].sum()  # measured 0.89
+    for smaller, larger in ((0.05, 0.1), (0.1, 0.5), (0.5, 1.0)):
+        assert (covered[smaller] & ~covered[larger]).mean() < 1e-4
+    assert (covered[0.0] & ~covered[1.0]).mean() < 1e-4  # a texel out covers the texel squares

@@ -36,12 +36,19 @@ PERTURBATIONS = ("softpipe", f"turned {TURN_DEG:g} deg", f"depth +{DEPTH_SCALE -
 
 
 def render_figures(
-    size: tuple[int, int], *, depth_scale: float = 1.0, turn_deg: float = 0.0, names: tuple[str, ...] | None = None
+    size: tuple[int, int],
+    *,
+    depth_scale: float = 1.0,
+    turn_deg: float = 0.0,
+    names: tuple[str, ...] | None = None,
+    scenes: dict | None = None,
 ) -> dict[str, np.ndarray]:
-    """Each figure scene rendered for the figure camera (optionally turned), by name."""
+    """Each figure scene (``scenes``, or built here) rendered for the figure camera (optionally
+    turned), by name."""
     camera = FIGURE_CAMERA.turned(turn_deg) if turn_deg else FIGURE_CAMERA
+    scenes = scenes if scenes is not None else figure_scenes(depth_scale=depth_scale)
     renders = {}
-    for name, scene in figure_scenes(depth_scale=depth_scale).items():
+    for name, scene in scenes.items():
         if names is None or name in names:
             renders[name] = preview_views(scene.asset, {"figure": camera}, size=size, **scene.options)["figure"]
     return renders
@@ -78,9 +85,11 @@ def _ssim(expected: np.ndarray, actual: np.ndarray) -> float:
 
 def measure(size: tuple[int, int]) -> tuple[list[dict], dict[str, float]]:
     """Rows of (scene, perturbation, metrics, verdict), and the seconds each step took."""
+    scenes = figure_scenes()
+    render_figures(size, scenes=scenes)  # compiles every program once
     started = time.perf_counter()
-    goldens = render_figures(size)
-    render_s = (time.perf_counter() - started) / len(goldens)
+    goldens = render_figures(size, scenes=scenes)
+    render_s = (time.perf_counter() - started) / len(goldens)  # loading and rendering one view
     others = {
         PERTURBATIONS[0]: softpipe_renders(size),
         PERTURBATIONS[1]: render_figures(size, turn_deg=TURN_DEG),

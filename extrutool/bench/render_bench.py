@@ -493,7 +493,8 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
                 # A march that cost nothing would leave the floor: no march can beat this ratio.
                 ceilings.append(theirs.frame_ms / theirs.floor_ms)
                 own_march = ours.frame_ms - ours.floor_ms
-                if own_march > 0.0:
+                # A difference of two medians: below a tenth of the floor it is mostly noise.
+                if own_march > 0.1 * ours.floor_ms:
                     march_ratios.append((theirs.frame_ms - theirs.floor_ms) / own_march)
     if equal or never:
         verdict = "met" if equal and min(equal) >= 3.0 else ("missed" if equal else "not measurable")
@@ -519,7 +520,8 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             "  - The march's own cost (frame time less the floor) at equal accuracy: extrusion mapping "
             f"{min(march_ratios):.2f}x to {max(march_ratios):.2f}x cheaper (median "
             f"{statistics.median(march_ratios):.2f}x; at least 3x in {sum(m >= 3.0 for m in march_ratios)} of "
-            f"{len(march_ratios)})."
+            f"{len(march_ratios)}; comparisons where extrusion mapping's march measured under a tenth of the "
+            "floor are left out as noise)."
         )
     matched = []
     for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):

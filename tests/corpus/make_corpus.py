@@ -86,6 +86,11 @@ def _lying_count(gltf: pygltflib.GLTF2) -> None:
     gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION].count = 10**9
 
 
+def _no_meshes(gltf: pygltflib.GLTF2) -> None:
+    gltf.nodes[0].mesh = None
+    gltf.meshes = []
+
+
 def _shared_child_graph(gltf: pygltflib.GLTF2) -> None:
     """41 nodes, each listing the next one twice: 2**40 paths if a reader follows them all."""
     first = len(gltf.nodes)
@@ -155,7 +160,7 @@ def bad_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
             "accessor-out-of-range.glb": lambda g: setattr(g.meshes[0].primitives[0], "indices", 999),
             "nan-position.glb": _nan_positions,
             "lying-accessor-count.glb": _lying_count,
-            "no-meshes.glb": lambda g: setattr(g.nodes[0], "mesh", None),
+            "no-meshes.glb": _no_meshes,
             "zero-scale.glb": lambda g: setattr(g.nodes[0], "scale", [0.0, 1.0, 1.0]),
             "short-matrix.glb": lambda g: setattr(g.nodes[0], "matrix", [1.0, 0.0, 0.0]),
             "bad-color.glb": lambda g: setattr(g.materials[0].pbrMetallicRoughness, "baseColorFactor", [1.0, 1.0]),
