@@ -20,7 +20,7 @@ from .bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD
 from .camera import DEFAULT_FOV_DEG, DEFAULT_UP
 from .errors import ExtrutoolError, ExtrutoolWarning, UsageError
 from .extrusion_map import DISTANCE_METHODS
-from .fileio import check_output_path
+from .fileio import check_output_path, output_folder
 from .images import MAX_IMAGE_SIDE
 from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
@@ -300,9 +300,7 @@ def _run_views(args: argparse.Namespace, output: Path) -> None:
 def _run_bench(args: argparse.Namespace) -> None:
     from .bench import bake_bench, effects_bench, goldens_bench, render_bench, unwrap_bench
 
-    folder = Path(args.out)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError("bench output must be a folder", folder)
+    folder = output_folder(args.out, "bench")
     suites = {
         "bake": bake_bench,
         "effects": effects_bench,
@@ -318,9 +316,7 @@ def _run_bench(args: argparse.Namespace) -> None:
 def _run_demo(args: argparse.Namespace) -> None:
     from .demo import run_demo
 
-    folder = Path(args.out)
-    if folder.exists() and not folder.is_dir():
-        raise UsageError("demo output must be a folder", folder)
+    folder = output_folder(args.out, "demo")
     outputs = run_demo(folder)
     print(f"wrote {outputs.extrusion_map}, {outputs.asset} and {outputs.preview}")
     if args.figures:

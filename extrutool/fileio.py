@@ -80,6 +80,19 @@ def check_output_path(path: str | os.PathLike[str], *inputs: str | os.PathLike[s
     return p
 
 
+def output_folder(path: str | os.PathLike[str], what: str) -> Path:
+    """``path`` as a folder to write into, created if need be; a file there, or a folder that
+    cannot be made, is a usage error naming it."""
+    folder = Path(path)
+    if folder.exists() and not folder.is_dir():
+        raise UsageError(f"{what} output must be a folder", folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"cannot create the output folder ({error.strerror})", folder) from None
+    return folder
+
+
 @contextlib.contextmanager
 def atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it over ``path`` if the block succeeds.

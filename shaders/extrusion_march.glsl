@@ -62,8 +62,10 @@ uniform float u_level_bias;
 // and with it the outline of every outward extrusion, would depend on the driver (measured with
 // extrutool bench goldens: 1.5-2% of pixels visibly different between llvmpipe and softpipe).
 // Texels are indexed within the copy of the map that p lies in (UVs may sit in any unit
-// square); across its edges they wrap when the map repeats, else they clamp. Integer wrapping:
-// a float mod() may round k * size mod size to size on hardware that divides by reciprocal.
+// square); across its edges they wrap when the map repeats, else they clamp. The corner texels
+// lie in [-1, size]: wrapping is one conditional add or subtract (no float mod(), which may round
+// k * size mod size to size where division is by reciprocal; no integer %, which CPU rasterisers
+// cannot vectorise).
 float outward_distance(vec2 p, vec2 sample_limit) {
     vec2 q = min(p, sample_limit);
     vec2 texel = (q - floor(q)) * u_map_size - 0.5;
@@ -73,11 +75,11 @@ float outward_distance(vec2 p, vec2 sample_limit) {
     ivec2 a = ivec2(lo);
     ivec2 b = a + 1;
     if (u_map_repeats) {
-        a = (a + size) % size;
-        b = b % size;
+        a += ivec2(lessThan(a, ivec2(0))) * size;
+        b -= ivec2(greaterThanEqual(b, size)) * size;
     } else {
-        a = clamp(a, ivec2(0), size - 1);
-        b = clamp(b, ivec2(0), size - 1);
+        a = max(a, ivec2(0));
+        b = min(b, size - 1);
     }
     vec4 stored = vec4(texelFetch(u_map_nearest, a, 0).b, texelFetch(u_map_nearest, ivec2(b.x, a.y), 0).b,
                        texelFetch(u_map_nearest, ivec2(a.x, b.y), 0).b, texelFetch(u_map_nearest, b, 0).b);

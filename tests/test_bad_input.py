@@ -224,6 +224,9 @@ CASES = [
     (APPLY.replace("{out}.glb", "{out}.gltf"), 2, "must be a .glb file", None),
     ("bake {good}/shape.png -o {out}.jpg", 2, ".png (8 or 16 bit) or .exr", None),
     ("bench render --out {good}/shape.png", 2, "bench output must be a folder", "shape.png"),
+    ("bench unwrap --quick --out " + PROC, 2, "cannot create the output folder", PROC),
+    ("demo --out {good}/shape.png", 2, "demo output must be a folder", "shape.png"),
+    ("demo --out " + PROC, 2, "cannot create the output folder", PROC),
 ]
 
 
