@@ -258,7 +258,8 @@ def test_bench_render_quick_writes_its_report(tmp_path, capfd, gl):
     assert all(0.0 <= row["iou"] <= 1.0 for row in rows)
     reported = [row["frame_ms"] for row in rows]  # reported, never bounded: speed belongs in benchmarks
     assert all(isinstance(value, float) for value in reported)
-    assert all(isinstance(row["floor_ms"], float) for row in rows)  # the plane without a march, timed beside
+    floors = [row["floor_ms"] for row in rows]  # the plane without a march, timed beside: reported, not bounded
+    assert all(isinstance(value, float) for value in floors)
     assert "| floor ms |" in report
     assert all(row["normal_error_deg"] is not None for row in rows)  # the quick scene is the text map
     knobs = {(knob["knob"], knob["setting"]) for knob in raw["knobs"]}
