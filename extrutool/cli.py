@@ -22,6 +22,7 @@ from .errors import ExtrutoolError, ExtrutoolWarning, UsageError
 from .extrusion_map import DISTANCE_METHODS
 from .fileio import check_output_path, output_folder
 from .images import MAX_IMAGE_SIDE
+from .limits import DEFAULT_LIMITS, MIB, limits_in_effect
 from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
 from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS, TECHNIQUES
@@ -330,6 +331,34 @@ _resolution = _bounded(int, lambda v: 1 <= v <= 16384, "must be between 1 and 16
 _padding = _bounded(int, lambda v: 0 <= v <= 4096, "must be between 0 and 4096")
 
 
+_positive = _bounded(int, lambda v: v >= 1, "must be a positive integer")
+#: Limit flags: (flag, Limits field, scale from the flag's unit to the field's, help).
+_LIMIT_FLAGS = (
+    ("--max-image-pixels", "image_pixels", 1, "pixels of one decoded image (width x height)"),
+    ("--max-image-mb", "image_bytes", MIB, "MiB of one decoded image (as 32-bit floats)"),
+    ("--max-data-uri-mb", "data_uri_bytes", MIB, "MiB of one base64 data URI, decoded"),
+    ("--max-triangles", "triangles", 1, "triangles of one asset"),
+    ("--max-file-mb", "file_bytes", MIB, "MiB of one input file (an asset, or a buffer or image beside it)"),
+)
+
+
+def _limit_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group(
+        "input limits", "what an input may make extrutool allocate, checked before it does (untrusted assets)"
+    )
+    for flag, field, scale, help_text in _LIMIT_FLAGS:
+        default = getattr(DEFAULT_LIMITS, field) // scale
+        group.add_argument(flag, type=_positive, default=None, metavar="N", help=f"{help_text} (default {default:,})")
+
+
+def _limits_from(args: argparse.Namespace) -> dict[str, int]:
+    return {
+        field: value * scale
+        for flag, field, scale, _ in _LIMIT_FLAGS
+        if (value := getattr(args, flag.lstrip("-").replace("-", "_"), None)) is not None
+    }
+
+
 def _unwrap_arguments(parser: argparse.ArgumentParser) -> None:
     from .unwrap import DEFAULT_PADDING, DEFAULT_RESOLUTION, DEFAULT_TIME_LIMIT_S
 
@@ -372,6 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
     def command(name: str, help_text: str, run: Callable[[argparse.Namespace], None]) -> argparse.ArgumentParser:
         sub = commands.add_parser(name, help=help_text, description=help_text)
         sub.set_defaults(run=run)
+        if name in ("bake", "unwrap", "validate", "apply", "preview"):  # the commands that read inputs
+            _limit_arguments(sub)
         return sub
 
     bake = command("bake", "Bake a shape image into an RGBA extrusion map (shape, distance, gradient).", _run_bake)
@@ -595,7 +626,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.simplefilter("always", ExtrutoolWarning)
         warnings.showwarning = _show_warning
         try:
-            args.run(args)
+            with limits_in_effect(**_limits_from(args)):
+                args.run(args)
         except ExtrutoolError as error:
             if str(error):
                 print(f"extrutool: error: {error}", file=sys.stderr)

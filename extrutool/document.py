@@ -20,7 +20,7 @@ import pygltflib
 from . import __version__
 from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file, write_bytes_atomic
-from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, check_asset_input, parse_gltf_bytes
+from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, check_asset_input, read_gltf_file
 from .images import encode_image
 from .mesh import checked_arrays, given_normals, vertex_normals
 
@@ -212,7 +212,7 @@ def load_document(path: str | os.PathLike[str]) -> Document:
     if suffix not in INPUT_SUFFIXES:
         raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(INPUT_SUFFIXES)}", p)
     if suffix in GLTF_SUFFIXES:
-        gltf, blob = parse_gltf_bytes(p.read_bytes(), p)
+        gltf, blob = read_gltf_file(p)
         unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
         if unsupported:
             raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)

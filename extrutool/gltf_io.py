@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 
+from . import limits
 from .camera import Camera
 from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file
@@ -104,18 +105,28 @@ class GltfReader:
                 raise self.fail(f"buffer {index} has no uri and there is no GLB binary chunk")
             data = self.blob
         elif uri.startswith("data:"):
-            _, _, payload = uri.partition(",")
             if ";base64" not in uri.split(",", 1)[0]:
                 raise self.fail(f"buffer {index}: only base64 data URIs are supported")
-            try:
-                data = base64.b64decode(payload, validate=True)
-            except ValueError:
-                raise self.fail(f"buffer {index}: data URI is not valid base64") from None
+            data = self._data_uri(uri, f"buffer {index}")
         else:
             data = self._external(uri, f"buffer {index}")
         if buffer.byteLength is None or len(data) < buffer.byteLength:
             raise self.fail(f"buffer {index} declares {buffer.byteLength} bytes but holds {len(data)}")
         return data[: buffer.byteLength]
+
+    def _data_uri(self, uri: str, what: str) -> bytes:
+        """A base64 data URI's bytes, refused before decoding when they would pass the limit."""
+        payload = uri.partition(",")[2]
+        allowed = limits.current().data_uri_bytes
+        if len(payload) // 4 * 3 > allowed:
+            raise self.fail(
+                f"{what}: data URI of {limits.mebibytes(len(payload) // 4 * 3)} is over the limit of "
+                f"{limits.mebibytes(allowed)} (raise it with --max-data-uri-mb)"
+            )
+        try:
+            return base64.b64decode(payload, validate=True)
+        except ValueError:
+            raise self.fail(f"{what}: data URI is not valid base64") from None
 
     def _external(self, uri: str, what: str) -> bytes:
         from urllib.parse import unquote, urlparse
@@ -129,6 +140,7 @@ class GltfReader:
             raise self.fail(f"{what}: URI {uri!r} points outside the asset's folder")
         if not resolved.is_file():
             raise self.fail(f"{what}: file {uri!r} not found beside the asset")
+        check_file_size(resolved, self.origin, what)
         return resolved.read_bytes()
 
     def view_bytes(self, index: int) -> tuple[bytes, pygltflib.BufferView]:
@@ -202,10 +214,7 @@ class GltfReader:
         if image.bufferView is not None:
             return self.view_bytes(image.bufferView)[0]
         if image.uri and image.uri.startswith("data:"):
-            try:
-                return base64.b64decode(image.uri.partition(",")[2], validate=True)
-            except ValueError:
-                raise self.fail(f"image {index}: data URI is not valid base64") from None
+            return self._data_uri(image.uri, f"image {index}")
         if image.uri:
             return self._external(image.uri, f"image {index}")
         raise self.fail(f"image {index} has neither bufferView nor uri")
@@ -275,8 +284,37 @@ def _node_matrix(node: pygltflib.Node, index: int, origin: Path) -> np.ndarray:
     return matrix
 
 
-def _parse(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
+def check_file_size(path: Path, origin: Path, what: str = "file") -> None:
+    """Refuse a file larger than the limit before reading it into memory."""
+    size, allowed = path.stat().st_size, limits.current().file_bytes
+    if size > allowed:
+        raise InputError(
+            f"{what} is {limits.mebibytes(size)}, over the limit of {limits.mebibytes(allowed)} "
+            "(raise it with --max-file-mb)",
+            origin,
+        )
+
+
+def read_gltf_file(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
+    """Parse a .glb or .gltf file (after checking its size)."""
+    check_file_size(path, path)
     return parse_gltf_bytes(path.read_bytes(), path)
+
+
+def _check_glb_chunks(data: bytes) -> None:
+    """A GLB's chunk lengths must fit the file (pygltflib would slice short and read on)."""
+    at = 12
+    while at < len(data):
+        if at + 8 > len(data):
+            raise ValueError("GLB chunk header runs past the end of the file")
+        length, kind = struct.unpack_from("<I4s", data, at)
+        if at + 8 + length > len(data):
+            raise ValueError(
+                f"GLB {kind.decode('ascii', 'replace')!r} chunk of {length} bytes runs past the end of the file"
+            )
+        if at == 12 and kind != b"JSON":
+            raise ValueError("GLB's first chunk is not JSON")
+        at += 8 + length
 
 
 def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
@@ -285,6 +323,7 @@ def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | 
         if data[:4] == b"glTF":
             if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
                 raise ValueError("GLB header length does not match the file size")
+            _check_glb_chunks(data)
             gltf = pygltflib.GLTF2.load_from_bytes(data)
             blob = gltf.binary_blob()
         else:
@@ -326,7 +365,7 @@ def scene_nodes(reader: GltfReader):
 def load_scene(path: str | os.PathLike[str]) -> Scene:
     """Read a .glb or .gltf into world-space primitives, with extrusion materials resolved."""
     p = readable_file(path)
-    gltf, blob = _parse(p)
+    gltf, blob = read_gltf_file(p)
     if not gltf.asset or not str(gltf.asset.version).startswith("2."):
         raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", p)
     unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
@@ -374,6 +413,8 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
                 materials[index] = (color, extrusion, pixels, bool(material.doubleSided))
         return materials[index]
 
+    drawn = [reader.item(gltf.meshes, node.mesh, "mesh") for _, node, _ in scene_nodes(reader) if node.mesh is not None]
+    _check_triangle_budget(reader, [primitive for mesh in drawn for primitive in mesh.primitives])
     cameras: dict[str, Camera] = {}
     camera_problems: dict[str, str] = {}
     for node_index, node, matrix in scene_nodes(reader):
@@ -397,6 +438,23 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     return Scene(tuple(primitives), cameras, camera_problems)
 
 
+def _check_triangle_budget(reader: GltfReader, primitives: list[pygltflib.Primitive]) -> None:
+    """Refuse, from the accessor counts the file declares and before decoding any, an asset of
+    more triangles than the limit (each instance of a mesh counts)."""
+    declared = 0
+    for primitive in primitives:
+        if primitive.mode not in (None, 4) or primitive.attributes is None:
+            continue
+        source = primitive.indices if primitive.indices is not None else primitive.attributes.POSITION
+        if source is not None:
+            declared += (reader.item(reader.gltf.accessors, source, "accessor").count or 0) // 3
+    allowed = limits.current().triangles
+    if declared > allowed:
+        raise reader.fail(
+            f"asset declares {declared:,} triangles, over the limit of {allowed:,} (raise it with --max-triangles)"
+        )
+
+
 def check_asset_input(reader: GltfReader) -> None:
     """The checks :func:`load_scene` makes, for commands that rewrite an asset (apply, unwrap),
     over everything they rewrite: every triangle primitive of every mesh decodes (accessors
@@ -408,6 +466,7 @@ def check_asset_input(reader: GltfReader) -> None:
         material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
     for _ in scene_nodes(reader):
         pass  # transforms and hierarchy (no cycles, no shared children)
+    _check_triangle_budget(reader, [primitive for mesh in gltf.meshes or [] for primitive in mesh.primitives])
     triangles = 0
     for index, mesh in enumerate(gltf.meshes or []):
         for number, primitive in enumerate(mesh.primitives):

@@ -19,13 +19,13 @@ from pathlib import Path
 import numpy as np
 import OpenImageIO as oiio
 
+from . import limits
 from .errors import InputError
 from .fileio import atomic_output, misnamed, readable_file
 
 #: Largest side of an image read or rendered, and largest pixel count read: a guard against files
 #: whose header declares a size that would exhaust memory when decoded.
 MAX_IMAGE_SIDE = 16384
-MAX_IMAGE_PIXELS = MAX_IMAGE_SIDE * MAX_IMAGE_SIDE
 
 
 @dataclass(frozen=True)
@@ -68,6 +68,24 @@ def _decoder_chatter() -> Iterator[list[str]]:
             lines.extend(line for line in sink.read().decode("utf-8", "replace").splitlines() if line.strip())
 
 
+def check_image_size(width: int, height: int, channels: int, origin: str | os.PathLike[str]) -> None:
+    """Refuse an image whose header declares more than the limits allow, before decoding it."""
+    allowed = limits.current()
+    if width * height > allowed.image_pixels:
+        raise InputError(
+            f"image is {width}x{height} ({width * height:,} pixels), over the limit of {allowed.image_pixels:,} "
+            "(raise it with --max-image-pixels)",
+            origin,
+        )
+    decoded = width * height * max(channels, 1) * 4  # decoded as 32-bit floats
+    if decoded > allowed.image_bytes:
+        raise InputError(
+            f"image is {width}x{height}x{channels}: {limits.mebibytes(decoded)} decoded, over the limit of "
+            f"{limits.mebibytes(allowed.image_bytes)} (raise it with --max-image-mb)",
+            origin,
+        )
+
+
 def read_image(path: str | os.PathLike[str]) -> Image:
     """Read any image OpenImageIO knows (PNG, JPEG, TIFF, EXR, ...), 1 to 4 channels."""
     p = readable_file(path)
@@ -91,10 +109,7 @@ def _decode(p: Path) -> Image:
         spec = image_input.spec()
         if spec.width <= 0 or spec.height <= 0:
             raise InputError(f"image has no pixels ({spec.width}x{spec.height})", p)
-        if spec.width * spec.height > MAX_IMAGE_PIXELS:
-            raise InputError(
-                f"image is {spec.width}x{spec.height}, larger than the limit of {MAX_IMAGE_PIXELS} pixels", p
-            )
+        check_image_size(spec.width, spec.height, spec.nchannels, p)
         if not 1 <= spec.nchannels <= 4:
             raise InputError(f"image has {spec.nchannels} channels; extrutool reads images of 1 to 4", p)
         pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")

@@ -123,8 +123,8 @@ def validate(path: str | os.PathLike[str]) -> ValidationReport:
 
 
 def _has_extrutool_materials(path: Path) -> bool:
-    from .gltf_io import parse_gltf_bytes
+    from .gltf_io import read_gltf_file
     from .material import EXTRAS_KEY
 
-    gltf, _ = parse_gltf_bytes(path.read_bytes(), path)
+    gltf, _ = read_gltf_file(path)
     return any(isinstance(m.extras, dict) and EXTRAS_KEY in m.extras for m in gltf.materials or [])

@@ -1,0 +1,54 @@
+"""How much an input may make extrutool allocate, checked before it allocates.
+
+Assets come from anywhere; a 100-byte file can declare a 100,000 x 100,000 image, a data URI of
+gigabytes or a billion triangles. Every reader compares what a file *declares* with these limits
+(and with the file's real length) before decoding. The defaults fit ordinary assets (8K
+textures, meshes of millions of triangles); the CLI's ``--max-*`` flags raise them, and library
+callers use :func:`limits_in_effect`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from contextvars import ContextVar
+from dataclasses import dataclass, replace
+
+MIB = 1 << 20
+
+
+@dataclass(frozen=True)
+class Limits:
+    image_pixels: int = 8192 * 8192  # width x height of one decoded image
+    image_bytes: int = 1024 * MIB  # its decoded size (extrutool decodes to 32-bit floats)
+    data_uri_bytes: int = 256 * MIB  # one base64 data URI, decoded
+    triangles: int = 50_000_000  # of one asset, all primitives together
+    file_bytes: int = 4096 * MIB  # one input file (a .glb, .gltf, or a buffer or image beside it)
+
+    def __post_init__(self) -> None:
+        for name, value in vars(self).items():
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"limit {name} must be a positive integer, got {value!r}")
+
+
+DEFAULT_LIMITS = Limits()
+_current: ContextVar[Limits] = ContextVar("extrutool_limits", default=DEFAULT_LIMITS)
+
+
+def current() -> Limits:
+    """The limits readers apply now."""
+    return _current.get()
+
+
+@contextlib.contextmanager
+def limits_in_effect(**changes: int) -> Iterator[Limits]:
+    """Raise (or lower) limits for the block: ``with limits_in_effect(image_pixels=16384**2): ...``"""
+    token = _current.set(replace(_current.get(), **changes))
+    try:
+        yield _current.get()
+    finally:
+        _current.reset(token)
+
+
+def mebibytes(count: int) -> str:
+    return f"{count / MIB:,.0f} MiB" if count >= MIB else f"{count:,} bytes"
