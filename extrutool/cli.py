@@ -331,7 +331,7 @@ _resolution = _bounded(int, lambda v: 1 <= v <= 16384, "must be between 1 and 16
 _padding = _bounded(int, lambda v: 0 <= v <= 4096, "must be between 0 and 4096")
 
 
-_positive = _bounded(int, lambda v: v >= 1, "must be a positive integer")
+_limit_value = _bounded(int, lambda v: v >= 1, "must be a positive integer")
 #: Limit flags: (flag, Limits field, scale from the flag's unit to the field's, help).
 _LIMIT_FLAGS = (
     ("--max-image-pixels", "image_pixels", 1, "pixels of one decoded image (width x height)"),
@@ -346,9 +346,9 @@ def _limit_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         "input limits", "what an input may make extrutool allocate, checked before it does (untrusted assets)"
     )
-    for flag, field, scale, help_text in _LIMIT_FLAGS:
+    for flag, field, scale, what in _LIMIT_FLAGS:
         default = getattr(DEFAULT_LIMITS, field) // scale
-        group.add_argument(flag, type=_positive, default=None, metavar="N", help=f"{help_text} (default {default:,})")
+        group.add_argument(flag, type=_limit_value, default=None, metavar="N", help=f"{what} (default {default:,})")
 
 
 def _limits_from(args: argparse.Namespace) -> dict[str, int]:

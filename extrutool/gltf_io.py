@@ -24,7 +24,7 @@ from .camera import Camera
 from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file
 from .gltf_schema import check_document_types
-from .images import decode_image_bytes
+from .images import check_image_bytes, decode_image_bytes
 from .material import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
 from .mesh import SurfaceMesh, surface_mesh
 
@@ -466,6 +466,8 @@ def check_asset_input(reader: GltfReader) -> None:
         material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
     for _ in scene_nodes(reader):
         pass  # transforms and hierarchy (no cycles, no shared children)
+    for index in range(len(gltf.images or [])):  # carried into the output: readable, within limits
+        check_image_bytes(reader.image_bytes(index), reader.origin, f"image {index}")
     _check_triangle_budget(reader, [primitive for mesh in gltf.meshes or [] for primitive in mesh.primitives])
     triangles = 0
     for index, mesh in enumerate(gltf.meshes or []):

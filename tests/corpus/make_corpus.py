@@ -22,7 +22,7 @@ from extrutool import builtin
 from extrutool.images import encode_image, write_image
 
 HERE = Path(__file__).parent
-GOOD, BAD = HERE / "good", HERE / "bad"
+GOOD, BAD, HOSTILE = HERE / "good", HERE / "bad", HERE / "hostile"
 
 
 def png_chunks(
@@ -199,14 +199,156 @@ def bad_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
     }
 
 
-def write(folder: Path, files: dict[str, bytes]) -> None:
+def _as_gltf(glb: bytes, *, buffer_uri: str | None = None, image_uri: str | None = None) -> bytes:
+    """The .glb as a .gltf: its binary chunk as a data URI (or ``buffer_uri``), and with
+    ``image_uri`` the extrusion map's image moved out of the buffer to that URI."""
+    gltf = pygltflib.GLTF2.load_from_bytes(glb)
+    blob = gltf.binary_blob()
+    gltf.buffers[0].uri = buffer_uri or "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+    if image_uri is not None:
+        texture = gltf.materials[0].extras["extrutool"]["extrusionMap"]["index"]
+        image = gltf.images[gltf.textures[texture].source]
+        image.bufferView, image.mimeType, image.uri = None, None, image_uri
+    gltf._glb_data = None
+    return json.dumps(json.loads(gltf.to_json()), indent=1).encode()
+
+
+def _glb_with_map_image(glb: bytes, image: bytes) -> bytes:
+    """The .glb with its extrusion map's image bytes replaced (lengths repacked)."""
+    gltf = pygltflib.GLTF2.load_from_bytes(glb)
+    texture = gltf.materials[0].extras["extrutool"]["extrusionMap"]["index"]
+    target = gltf.images[gltf.textures[texture].source]
+    blob = gltf.binary_blob()
+    offset = len(blob) + (-len(blob) % 4)
+    gltf.set_binary_blob(blob + b"\0" * (offset - len(blob)) + image)
+    gltf.buffers[0].byteLength = offset + len(image)
+    gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=offset, byteLength=len(image)))
+    target.bufferView = len(gltf.bufferViews) - 1
+    return b"".join(gltf.save_to_bytes())
+
+
+def _jpeg_declaring(width: int, height: int) -> bytes:
+    """An 8x8 JPEG whose frame header (SOF0) is rewritten to ``width`` x ``height``: the shape of
+    a decompression bomb (a tiny file, a huge decode)."""
+    data = bytearray(_image_file(np.zeros((8, 8, 1), np.uint8), ".jpg"))
+    at = data.index(b"\xff\xc0")
+    data[at + 5 : at + 9] = struct.pack(">HH", height, width)
+    return bytes(data)
+
+
+def _exr_declaring(width: int, height: int) -> bytes:
+    """A 1x1 OpenEXR whose dataWindow is rewritten to ``width`` x ``height``."""
+    data = bytearray(_image_file(np.zeros((1, 1, 1), np.float32), ".exr"))
+    for name in (b"dataWindow", b"displayWindow"):
+        at = data.index(name + b"\0box2i\0") + len(name) + 7 + 4
+        data[at : at + 16] = struct.pack("<iiii", 0, 0, width - 1, height - 1)
+    return bytes(data)
+
+
+def _tiff_declaring(width: int, height: int) -> bytes:
+    """A 1x1 TIFF whose ImageWidth and ImageLength tags are rewritten."""
+    data = bytearray(_image_file(np.zeros((1, 1, 1), np.uint8), ".tif"))
+    assert data[:4] == b"II*\0"
+    ifd = struct.unpack_from("<I", data, 4)[0]
+    for entry in range(struct.unpack_from("<H", data, ifd)[0]):
+        at = ifd + 2 + 12 * entry
+        tag = struct.unpack_from("<H", data, at)[0]
+        if tag in (256, 257):
+            value = width if tag == 256 else height
+            data[at + 2 : at + 12] = struct.pack("<HII", 4, 1, value)  # LONG
+    return bytes(data)
+
+
+def _image_file(pixels: np.ndarray, suffix: str) -> bytes:
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / f"image{suffix}"
+        encode_image(pixels, path)
+        return path.read_bytes()
+
+
+def _lying_chunk(glb: bytes) -> bytes:
+    """The JSON chunk's length says more than the file holds (the header's total stays right)."""
+    data = bytearray(glb)
+    data[12:16] = struct.pack("<I", len(glb) * 4)
+    return bytes(data)
+
+
+def _edit_glb_json(glb: bytes, change: Callable[[dict], None]) -> bytes:
+    """The .glb with its JSON edited as a dict (pygltflib re-packs some fields when it saves)."""
+    json_length = struct.unpack_from("<I", glb, 12)[0]
+    document = json.loads(glb[20 : 20 + json_length])
+    change(document)
+    text = json.dumps(document).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + glb[20 + json_length :]
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def _view_past_buffer(document: dict) -> None:
+    """The first bufferView (vertex positions) starts 4 bytes before the buffer's end."""
+    document["bufferViews"][0]["byteOffset"] = document["buffers"][0]["byteLength"] - 4
+
+
+def _billion_triangles(gltf: pygltflib.GLTF2) -> None:
+    gltf.accessors[gltf.meshes[0].primitives[0].indices].count = 3_000_000_000
+
+
+def hostile_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
+    """Files made to turn a reader against its machine: reads outside the asset's folder or off
+    the network, and declared sizes that would exhaust memory."""
+    import tempfile
+
+    glb = good["quad.glb"]
+    with tempfile.TemporaryDirectory() as folder:
+        asset = Path(folder) / "quad.glb"
+        asset.write_bytes(glb)
+        lies = {
+            "billion-triangles.glb": _glb_variant(asset, _billion_triangles),
+            "view-past-buffer.glb": _edit_glb_json(glb, _view_past_buffer),
+            "lying-accessor-count.glb": _glb_variant(asset, _lying_count),
+        }
+    return lies | {
+        "buffer-traversal.gltf": _as_gltf(glb, buffer_uri="../good/quad.glb"),
+        "buffer-deep-traversal.gltf": _as_gltf(glb, buffer_uri="../../../../../../../../etc/passwd"),
+        "buffer-absolute.gltf": _as_gltf(glb, buffer_uri="/etc/passwd"),
+        "buffer-file-scheme.gltf": _as_gltf(glb, buffer_uri="file:///etc/passwd"),
+        "buffer-http.gltf": _as_gltf(glb, buffer_uri="http://example.invalid/quad.bin"),
+        "buffer-https.gltf": _as_gltf(glb, buffer_uri="https://example.invalid/quad.bin"),
+        "buffer-unc.gltf": _as_gltf(glb, buffer_uri="//example.invalid/share/quad.bin"),
+        "buffer-drive.gltf": _as_gltf(glb, buffer_uri="C:\\Windows\\quad.bin"),
+        "buffer-encoded-traversal.gltf": _as_gltf(glb, buffer_uri="%2e%2e/good/quad.glb"),
+        "image-traversal.gltf": _as_gltf(glb, image_uri="../good/map.png"),
+        "image-ftp.gltf": _as_gltf(glb, image_uri="ftp://example.invalid/map.png"),
+        "image-symlink-escape.gltf": _as_gltf(glb, image_uri="escape.png"),
+        "huge-map-image.glb": _glb_with_map_image(glb, png_chunks(100_000, 100_000, colour_type=6)),
+        "huge-map-jpeg.glb": _glb_with_map_image(glb, _jpeg_declaring(60_000, 60_000)),
+        "huge-declared.jpg": _jpeg_declaring(60_000, 60_000),
+        "huge-declared.exr": _exr_declaring(100_000, 100_000),
+        "huge-declared.tif": _tiff_declaring(100_000, 100_000),
+        "lying-chunk-length.glb": _lying_chunk(glb),
+    }
+
+
+#: Symbolic links in the hostile corpus: name -> where it points (out of its folder).
+HOSTILE_LINKS = {"escape.png": "../good/map.png"}
+
+
+def write(folder: Path, files: dict[str, bytes], links: dict[str, str] | None = None) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     for name, data in files.items():
         (folder / name).write_bytes(data)
+    for name, target in (links or {}).items():
+        link = folder / name
+        if link.is_symlink() or link.exists():
+            link.unlink()
+        link.symlink_to(target)
 
 
 if __name__ == "__main__":
     good = good_inputs()
     write(GOOD, good)
     write(BAD, bad_inputs(good))
+    write(HOSTILE, hostile_inputs(good), HOSTILE_LINKS)
     print(f"wrote {len(good)} good and {len(bad_inputs(good))} bad inputs under {HERE}")  # noqa: T201

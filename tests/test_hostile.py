@@ -1,0 +1,215 @@
+"""Untrusted assets (tests/corpus/hostile/, made by tests/corpus/make_corpus.py): URIs that
+climb out of the asset's folder, absolute paths, a symbolic link out, file: and network schemes,
+images that declare gigapixels, accessors and chunks whose lengths lie, a billion triangles.
+
+Every reader refuses each with exit status 1 and one line naming the file. No network request is
+made (sockets are disarmed while the commands run), and the memory-hungry lies are run in a child
+process under a 1 GiB address-space limit whose peak resident memory must stay small.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import resource
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from extrutool.cli import main
+from extrutool.images import write_image
+
+from .conftest import deliberately_invalid
+from .corpus import make_corpus
+
+CORPUS = Path(__file__).parent / "corpus"
+HOSTILE, GOOD = CORPUS / "hostile", CORPUS / "good"
+ADDRESS_SPACE = 1 << 30  # the child's limit: what a refused input may at most make us reserve
+PEAK_RSS_MB = 600  # a preview of a small asset peaks near 250 MB (interpreter, numba, Mesa)
+
+#: OpenImageIO refuses the largest declared images itself (its words vary with its version), and
+#: extrutool's own limit refuses what OpenImageIO would decode.
+TOO_LARGE = ("exceeds the", "over the limit", "header claims a")
+# (file, what the one line must say, or a tuple of alternatives)
+REFUSED = {
+    "buffer-traversal.gltf": "points outside the asset's folder",
+    "buffer-deep-traversal.gltf": "points outside the asset's folder",
+    "buffer-encoded-traversal.gltf": "points outside the asset's folder",
+    "buffer-absolute.gltf": "points outside the asset's folder",
+    "buffer-unc.gltf": "points outside the asset's folder",
+    "buffer-drive.gltf": "is not a relative file path; refusing to fetch it",
+    "buffer-file-scheme.gltf": "is not a relative file path; refusing to fetch it",
+    "buffer-http.gltf": "is not a relative file path; refusing to fetch it",
+    "buffer-https.gltf": "is not a relative file path; refusing to fetch it",
+    "image-ftp.gltf": "is not a relative file path; refusing to fetch it",
+    "image-traversal.gltf": "points outside the asset's folder",
+    "image-symlink-escape.gltf": "points outside the asset's folder",
+    "huge-map-image.glb": TOO_LARGE,
+    "huge-map-jpeg.glb": "claims a 3433 MB image",
+    "billion-triangles.glb": "declares 1,000,000,000 triangles, over the limit",
+    "lying-accessor-count.glb": "needs 12000000000 bytes but its bufferView holds 48",
+    "view-past-buffer.glb": "bufferView 0 runs past the end of buffer 0",
+    "lying-chunk-length.glb": "chunk of 56128 bytes runs past the end of the file",
+}
+IMAGES = {
+    "huge-declared.jpg": "claims a 3433 MB image",
+    "huge-declared.tif": "claims a 9536 MB image",
+    "huge-declared.exr": TOO_LARGE,
+}
+#: Lies about sizes: run where memory is limited and measured.
+MEMORY = [
+    "billion-triangles.glb",
+    "lying-accessor-count.glb",
+    "huge-map-image.glb",
+    "huge-map-jpeg.glb",
+    "lying-chunk-length.glb",
+    "huge-declared.jpg",
+    "huge-declared.tif",
+    "huge-declared.exr",
+]
+
+
+def _commands(name: str, out: Path) -> list[list[str]]:
+    path = str(HOSTILE / name)
+    if name in IMAGES:
+        return [
+            ["bake", path, "-o", str(out / "m.png")],
+            ["apply", str(GOOD / "quad.obj"), "-m", path, "-o", str(out / "a.glb"), "--depth", "0.05"],
+        ]
+    return [
+        ["preview", path, "-o", str(out / "p.png"), "--size", "32x32"],
+        ["apply", path, "-m", str(GOOD / "map.png"), "-o", str(out / "a.glb"), "--depth", "0.05"],
+        ["unwrap", path, "-o", str(out / "u.glb")],
+    ]
+
+
+@pytest.fixture
+def no_network(monkeypatch):
+    """Any attempt to resolve or connect fails the test."""
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"a network call was made: {args!r}")
+
+    monkeypatch.setattr(socket, "getaddrinfo", refuse)
+    monkeypatch.setattr(socket, "create_connection", refuse)
+    monkeypatch.setattr(socket.socket, "connect", refuse)
+
+
+def test_the_hostile_corpus_is_what_the_generator_makes():
+    files = make_corpus.hostile_inputs(make_corpus.good_inputs())
+    assert {p.name for p in HOSTILE.iterdir()} == set(files) | set(make_corpus.HOSTILE_LINKS)
+    assert set(REFUSED) | set(IMAGES) == set(files)
+    for link, target in make_corpus.HOSTILE_LINKS.items():
+        assert (HOSTILE / link).is_symlink() and os.readlink(HOSTILE / link) == target
+
+
+@pytest.mark.parametrize("name", sorted({**REFUSED, **IMAGES}))
+def test_every_reader_refuses_the_hostile_file(gl, tmp_path, capfd, no_network, name):
+    message = {**REFUSED, **IMAGES}[name]
+    for argv in _commands(name, tmp_path):
+        code = main(argv)
+        err = capfd.readouterr().err
+        lines = err.strip().splitlines()
+        assert code == 1 and len(lines) == 1, (argv[0], err)
+        expected = (message,) if isinstance(message, str) else message
+        assert lines[0].startswith(f"extrutool: error: {HOSTILE / name}"), (argv[0], lines)
+        assert any(m in lines[0] for m in expected), (argv[0], lines)
+        assert not list(tmp_path.iterdir()), f"{argv[0]} left a file behind"
+
+
+def _run_limited(argv: list[str]) -> tuple[int, str, int]:
+    """Run extrutool in a child under the address-space limit: (status, stderr, peak RSS in MB)."""
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
+
+    child = subprocess.Popen(
+        [sys.executable, "-m", "extrutool", *argv],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        preexec_fn=limit,
+    )
+    err = child.stderr.read().decode()
+    _, status, usage = os.wait4(child.pid, 0)
+    child.returncode = os.waitstatus_to_exitcode(status)
+    return child.returncode, err, usage.ru_maxrss // 1024
+
+
+@pytest.mark.parametrize("name", MEMORY)
+def test_size_lies_are_refused_before_memory_is_allocated(tmp_path, name):
+    argv = _commands(name, tmp_path)[0]
+    code, err, peak_mb = _run_limited(argv)
+    assert code == 1 and len(err.strip().splitlines()) == 1, err
+    assert "out of memory" not in err and "Traceback" not in err, err
+    assert peak_mb < PEAK_RSS_MB, f"peak resident memory {peak_mb} MB"
+
+
+def test_the_memory_check_can_fail(tmp_path):
+    """The limit and the measurement are real: a child that does allocate is caught by both."""
+    code, err, _ = _run_limited(["bake", str(GOOD / "shape.png"), "-o", str(tmp_path / "m.png")])
+    assert code == 0, err  # an ordinary command runs within the limit
+    script = "import numpy; numpy.ones(2 << 30, numpy.uint8)"
+    child = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        check=False,
+        preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE)),
+    )
+    assert child.returncode != 0 and b"MemoryError" in child.stderr
+
+
+def _gltf_with_data_uri(folder: Path, payload_bytes: int) -> Path:
+    """A valid .gltf whose buffer is a base64 data URI of ``payload_bytes`` (the quad, padded)."""
+    import pygltflib
+
+    gltf = pygltflib.GLTF2().load(str(GOOD / "quad.glb"))
+    blob = gltf.binary_blob()
+    blob += b"\0" * (payload_bytes - len(blob))
+    gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+    gltf.buffers[0].byteLength = len(blob)
+    gltf._glb_data = None
+    path = folder / "padded.gltf"
+    path.write_text(json.dumps(json.loads(gltf.to_json())))
+    return path
+
+
+def test_limits_are_flags_with_defaults_for_ordinary_assets(gl, tmp_path, capfd):
+    stripes = np.where(np.arange(1200) % 7 == 0, 255, 0).astype(np.uint8)
+    big = write_image(np.tile(stripes, (1200, 1)), tmp_path / "big.png")
+    padded = _gltf_with_data_uri(tmp_path, 3 << 20)
+    out = tmp_path / "out"
+    out.mkdir()
+    cases = [
+        (["bake", str(big), "-o", str(out / "m.png")], ["--max-image-pixels", "1000000"], "--max-image-pixels"),
+        (["bake", str(big), "-o", str(out / "m.png")], ["--max-image-mb", "4"], "--max-image-mb"),
+        (
+            ["preview", str(padded), "-o", str(out / "p.png"), "--size", "32x32"],
+            ["--max-data-uri-mb", "2"],
+            "--max-data-uri-mb",
+        ),
+        (
+            ["preview", str(GOOD / "quad.glb"), "-o", str(out / "p.png"), "--size", "32x32"],
+            ["--max-triangles", "1"],
+            "--max-triangles",
+        ),
+        (
+            ["preview", str(padded), "-o", str(out / "p.png"), "--size", "32x32"],
+            ["--max-file-mb", "1"],
+            "--max-file-mb",
+        ),
+    ]
+    for argv, lowered, flag in cases:
+        assert main(argv) == 0, capfd.readouterr().err  # the defaults let an ordinary asset through
+        for path in out.iterdir():
+            path.unlink()
+        assert main([*argv, *lowered]) == 1
+        err = capfd.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and f"(raise it with {flag})" in err, err
+        assert not list(out.iterdir())
+    assert main(["bake", str(big), "-o", str(out / "m.png"), "--max-image-pixels", "0"]) == 2
+    deliberately_invalid(padded)
