@@ -5,6 +5,27 @@ const fs = require("fs");
 const path = require("path");
 const validator = require("gltf-validator");
 
+// External resources resolve only inside the asset's own folder, as extrutool's readers do: no
+// scheme (file:, http:, ...), no absolute path, nothing that leaves the folder by ".." or by a
+// symbolic link, nothing larger than EXTRUTOOL_MAX_FILE_BYTES. A refused URI is reported by the
+// validator as an I/O error of that resource; its bytes are never read.
+const MAX_FILE_BYTES = Number(process.env.EXTRUTOOL_MAX_FILE_BYTES || 4096 * 1024 * 1024);
+
+function confined(file, uri) {
+  if (/^[a-zA-Z][a-zA-Z0-9+.-]*:/.test(uri) || uri.startsWith("/") || uri.startsWith("\\")) {
+    throw new Error(`refused: ${uri} is not a relative file path`);
+  }
+  const folder = fs.realpathSync(path.dirname(path.resolve(file)));
+  const resolved = fs.realpathSync(path.resolve(folder, decodeURIComponent(uri)));
+  if (!resolved.startsWith(folder + path.sep)) {
+    throw new Error(`refused: ${uri} points outside the asset's folder`);
+  }
+  if (fs.statSync(resolved).size > MAX_FILE_BYTES) {
+    throw new Error(`refused: ${uri} is larger than the limit`);
+  }
+  return resolved;
+}
+
 async function report(file) {
   const data = new Uint8Array(fs.readFileSync(file));
   return validator.validateBytes(data, {
@@ -12,7 +33,13 @@ async function report(file) {
     maxIssues: 0,
     externalResourceFunction: (uri) =>
       new Promise((resolve, reject) => {
-        const resolved = path.resolve(path.dirname(file), decodeURIComponent(uri));
+        let resolved;
+        try {
+          resolved = confined(file, uri);
+        } catch (error) {
+          reject(error.message);
+          return;
+        }
         fs.readFile(resolved, (error, bytes) => (error ? reject(error.toString()) : resolve(new Uint8Array(bytes))));
       }),
   });

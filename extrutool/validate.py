@@ -16,6 +16,7 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import limits
 from .errors import ExtrutoolError, InputError
 from .fileio import readable_file
 from .gltf_io import load_scene
@@ -82,7 +83,7 @@ def khronos_reports(paths: list[str | os.PathLike[str]]) -> list[dict]:
             capture_output=True,
             text=True,
             timeout=_TIMEOUT_S + 5.0 * len(files),
-            env={**os.environ, "NODE_PATH": str(modules)},
+            env={**os.environ, "NODE_PATH": str(modules), "EXTRUTOOL_MAX_FILE_BYTES": str(limits.current().file_bytes)},
             check=False,
         )
     except subprocess.TimeoutExpired:

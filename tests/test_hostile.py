@@ -213,3 +213,33 @@ def test_limits_are_flags_with_defaults_for_ordinary_assets(gl, tmp_path, capfd)
         assert not list(out.iterdir())
     assert main(["bake", str(big), "-o", str(out / "m.png"), "--max-image-pixels", "0"]) == 2
     deliberately_invalid(padded)
+
+
+URI_CASES = sorted(name for name, message in REFUSED.items() if name.endswith(".gltf"))
+
+
+@pytest.mark.parametrize("name", URI_CASES)
+def test_validate_never_reads_what_a_hostile_uri_names(gltf_validator, capfd, name):
+    """The Khronos validator reads a .gltf's external resources itself: extrutool's runner gives it
+    only files inside the asset's folder, so it reports the URI refused instead of validating
+    bytes read from elsewhere (it once reported index values of ../good/quad.glb)."""
+    assert main(["validate", "--json", str(HOSTILE / name)]) == 1
+    report = json.loads(capfd.readouterr().out)
+    codes = {m["code"] for m in report["messages"]}
+    refused = [m for m in report["messages"] if m["code"] == "IO_ERROR"]
+    assert refused and all("refused:" in m["message"] for m in refused), report["messages"]
+    assert not {c for c in codes if c.startswith("ACCESSOR_") or c.startswith("IMAGE_")}, codes
+    assert report["schema_problem"] == REFUSED[name] or REFUSED[name] in report["schema_problem"]
+
+
+def test_validate_reads_resources_inside_the_asset_folder(gltf_validator, tmp_path, capfd):
+    import pygltflib
+
+    gltf = pygltflib.GLTF2().load(str(GOOD / "quad.glb"))
+    (tmp_path / "quad.bin").write_bytes(gltf.binary_blob())
+    gltf.buffers[0].uri = "quad.bin"
+    gltf._glb_data = None
+    (tmp_path / "quad.gltf").write_text(gltf.to_json())
+    assert main(["validate", "--json", str(tmp_path / "quad.gltf")]) == 0, capfd.readouterr()
+    report = json.loads(capfd.readouterr().out)
+    assert report["errors"] == 0 and report["extrusion_materials"] == 1
