@@ -13,6 +13,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from . import limits
 from .errors import InputError, UsageError
 
 
@@ -27,7 +28,19 @@ def readable_file(path: str | os.PathLike[str]) -> Path:
         raise InputError("file is not readable (permission denied)", p)
     if p.stat().st_size == 0:
         raise InputError("file is empty", p)
+    check_file_size(p, p)
     return p
+
+
+def check_file_size(path: Path, origin: str | os.PathLike[str], what: str = "file") -> None:
+    """Refuse a file larger than the limit (:mod:`extrutool.limits`) before reading it."""
+    size, allowed = path.stat().st_size, limits.current().file_bytes
+    if size > allowed:
+        raise InputError(
+            f"{what} is {limits.mebibytes(size)}, over the limit of {limits.mebibytes(allowed)} "
+            "(raise it with --max-file-mb)",
+            origin,
+        )
 
 
 #: What a file holds, by its first bytes, for naming a mis-named input.

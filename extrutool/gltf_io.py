@@ -22,7 +22,7 @@ import pygltflib
 from . import limits
 from .camera import Camera
 from .errors import InputError, UsageError
-from .fileio import misnamed, readable_file
+from .fileio import check_file_size, misnamed, readable_file
 from .gltf_schema import check_document_types
 from .images import check_image_bytes, decode_image_bytes
 from .material import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
@@ -284,21 +284,9 @@ def _node_matrix(node: pygltflib.Node, index: int, origin: Path) -> np.ndarray:
     return matrix
 
 
-def check_file_size(path: Path, origin: Path, what: str = "file") -> None:
-    """Refuse a file larger than the limit before reading it into memory."""
-    size, allowed = path.stat().st_size, limits.current().file_bytes
-    if size > allowed:
-        raise InputError(
-            f"{what} is {limits.mebibytes(size)}, over the limit of {limits.mebibytes(allowed)} "
-            "(raise it with --max-file-mb)",
-            origin,
-        )
-
-
 def read_gltf_file(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
-    """Parse a .glb or .gltf file (after checking its size)."""
-    check_file_size(path, path)
-    return parse_gltf_bytes(path.read_bytes(), path)
+    """Parse a .glb or .gltf file (checked by :func:`~extrutool.fileio.readable_file`)."""
+    return parse_gltf_bytes(readable_file(path).read_bytes(), path)
 
 
 def _check_glb_chunks(data: bytes) -> None:

@@ -182,9 +182,16 @@ def test_limits_are_flags_with_defaults_for_ordinary_assets(gl, tmp_path, capfd)
     stripes = np.where(np.arange(1200) % 7 == 0, 255, 0).astype(np.uint8)
     big = write_image(np.tile(stripes, (1200, 1)), tmp_path / "big.png")
     padded = _gltf_with_data_uri(tmp_path, 3 << 20)
+    padded_obj = tmp_path / "padded.obj"
+    padded_obj.write_bytes((GOOD / "quad.obj").read_bytes() + b"# padding\n" * 200_000)  # 2 MB of comments
     out = tmp_path / "out"
     out.mkdir()
     cases = [
+        (
+            ["apply", str(padded_obj), "-m", str(GOOD / "map.png"), "-o", str(out / "a.glb"), "--depth", "0.05"],
+            ["--max-file-mb", "1"],
+            "--max-file-mb",
+        ),
         (["bake", str(big), "-o", str(out / "m.png")], ["--max-image-pixels", "1000000"], "--max-image-pixels"),
         (["bake", str(big), "-o", str(out / "m.png")], ["--max-image-mb", "4"], "--max-image-mb"),
         (
