@@ -339,6 +339,7 @@ _LIMIT_FLAGS = (
     ("--max-data-uri-mb", "data_uri_bytes", MIB, "MiB of one base64 data URI, decoded"),
     ("--max-triangles", "triangles", 1, "triangles of one asset"),
     ("--max-file-mb", "file_bytes", MIB, "MiB of one input file (an asset, or a buffer or image beside it)"),
+    ("--max-gltf-objects", "gltf_objects", 1, "JSON objects and arrays of one glTF document"),
 )
 
 

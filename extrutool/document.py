@@ -21,7 +21,7 @@ from . import __version__
 from .errors import InputError, UsageError
 from .fileio import misnamed, readable_file, write_bytes_atomic
 from .gltf_io import SUPPORTED_REQUIRED_EXTENSIONS, GltfReader, check_asset_input, read_gltf_file
-from .images import encode_image
+from .images import check_image_header, encode_image
 from .mesh import checked_arrays, given_normals, vertex_normals
 
 GLTF_SUFFIXES = (".glb", ".gltf")
@@ -188,6 +188,11 @@ def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Do
     check_asset_input(reader)
     image_data = [reader.image_bytes(index) for index in range(len(gltf.images or []))]
     views = [reader.view_bytes(index)[0] for index in range(len(gltf.bufferViews or []))]
+    # Views may overlap, but each is copied into the new buffer: views covering their buffers many
+    # times over would make a file many times the input's size.
+    covered, held = sum(len(view) for view in views), sum(len(reader.buffer(i)) for i in range(len(gltf.buffers or [])))
+    if covered > 4 * held + (1 << 20):
+        raise InputError(f"bufferViews cover {covered:,} bytes, more than 4x their buffers' {held:,}", origin)
     document = Document(gltf, bytearray(), origin)
     gltf.buffers = [pygltflib.Buffer(byteLength=0)]
     for view, data in zip(gltf.bufferViews or [], views, strict=True):
@@ -230,6 +235,8 @@ def _mesh_file_document(path: Path, suffix: str) -> Document:
 
     if kind := misnamed(path, ()):  # trimesh would read a PNG as an OBJ without a single face
         raise InputError(f"not a readable {suffix[1:]} mesh{kind}", path)
+    if suffix == ".obj":
+        _check_obj_textures(path)
     try:
         scene = trimesh.load(str(path), force="scene", process=False)
     except Exception as error:  # trimesh raises many types for malformed files
@@ -288,6 +295,21 @@ def _mesh_file_document(path: Path, suffix: str) -> Document:
     if not gltf.meshes:
         raise InputError("mesh has no triangles", path)
     return document
+
+
+def _check_obj_textures(path: Path) -> None:
+    """trimesh decodes an OBJ's MTL textures itself (with PIL, which only warns of bombs): read
+    each one's header first, against the image limits. Files outside the OBJ's folder are not
+    looked at (trimesh does not load them either)."""
+    text = path.read_bytes()[:1_000_000].decode("latin-1")
+    folder = path.parent.resolve()
+    for line in _mtl_text(path, text).splitlines():
+        words = line.split()
+        if not words or not words[0].lower().startswith("map_") or len(words) < 2:
+            continue
+        texture = (folder / words[-1]).resolve()
+        if folder in texture.parents and texture.is_file():
+            check_image_header(texture, path, f"texture {words[-1]!r}")
 
 
 def _mtl_text(path: Path, obj_text: str) -> str:

@@ -131,15 +131,23 @@ class GltfReader:
     def _external(self, uri: str, what: str) -> bytes:
         from urllib.parse import unquote, urlparse
 
+        shown = repr(uri) if len(uri) <= 120 else repr(uri[:117] + "...")
         if urlparse(uri).scheme:
-            raise self.fail(f"{what}: external URI {uri!r} is not a relative file path; refusing to fetch it")
+            raise self.fail(f"{what}: external URI {shown} is not a relative file path; refusing to fetch it")
         relative = Path(unquote(uri))
+        if "\0" in str(relative):
+            raise self.fail(f"{what}: URI {shown} holds a NUL character")
         folder = self.origin.resolve().parent
-        resolved = (folder / relative).resolve()
-        if relative.is_absolute() or folder not in resolved.parents:
-            raise self.fail(f"{what}: URI {uri!r} points outside the asset's folder")
-        if not resolved.is_file():
-            raise self.fail(f"{what}: file {uri!r} not found beside the asset")
+        try:
+            resolved = (folder / relative).resolve()
+            inside = not relative.is_absolute() and folder in resolved.parents
+            present = inside and resolved.is_file()
+        except (OSError, ValueError, RuntimeError):  # too long, a symlink loop, ...
+            raise self.fail(f"{what}: URI {shown} cannot be resolved to a file beside the asset") from None
+        if not inside:
+            raise self.fail(f"{what}: URI {shown} points outside the asset's folder")
+        if not present:
+            raise self.fail(f"{what}: file {shown} not found beside the asset")
         check_file_size(resolved, self.origin, what)
         return resolved.read_bytes()
 
@@ -149,7 +157,7 @@ class GltfReader:
         start, length = view.byteOffset or 0, view.byteLength
         if length is None or start < 0 or start + length > len(data):
             raise self.fail(f"bufferView {index} runs past the end of buffer {view.buffer}")
-        return data[start : start + length], view
+        return memoryview(data)[start : start + length], view
 
     def accessor(self, index: int, expect: tuple[str, ...]) -> np.ndarray:
         accessor = self.item(self.gltf.accessors, index, "accessor")
@@ -160,6 +168,17 @@ class GltfReader:
             raise self.fail(f"accessor {index} has unknown componentType {accessor.componentType}")
         width, count = _WIDTHS[accessor.type], accessor.count or 0
         if accessor.bufferView is None:
+            # All zeros but for sparse substitutions: memory made from nothing, so it must come
+            # with substitutions and stay within what a decoded data URI may take.
+            if accessor.sparse is None:
+                raise self.fail(f"accessor {index} has neither a bufferView nor sparse values")
+            made = count * width * np.dtype(dtype).itemsize
+            allowed = limits.current().data_uri_bytes
+            if made > allowed:
+                raise self.fail(
+                    f"accessor {index} declares {limits.mebibytes(made)} of zeros with no bufferView, over the limit "
+                    f"of {limits.mebibytes(allowed)} (raise it with --max-data-uri-mb)"
+                )
             values = np.zeros((count, width), dtype)
         else:
             values = self._dense(accessor, index, dtype, width, count)
@@ -174,6 +193,8 @@ class GltfReader:
         """Apply a sparse accessor's substitutions to its base values."""
         sparse = accessor.sparse
         count = sparse.count or 0
+        if sparse.indices is None or sparse.values is None:
+            raise self.fail(f"accessor {index}: sparse needs both indices and values")
         index_type = _COMPONENTS.get(sparse.indices.componentType)
         if index_type not in (np.uint8, np.uint16, np.uint32) or count < 0 or count > len(values):
             raise self.fail(f"accessor {index}: sparse indices are malformed")
@@ -197,6 +218,10 @@ class GltfReader:
         data, view = self.view_bytes(accessor.bufferView)
         itemsize = np.dtype(dtype).itemsize
         stride = view.byteStride or itemsize * width
+        if stride < itemsize * width:  # elements would overlap: a small buffer read many times over
+            raise self.fail(
+                f"accessor {index}: byteStride {stride} is smaller than its {itemsize * width}-byte elements"
+            )
         start = accessor.byteOffset or 0
         needed = start + (count - 1) * stride + itemsize * width if count else 0
         if count < 0 or needed > len(data):
@@ -212,7 +237,7 @@ class GltfReader:
         """The encoded bytes of image ``index`` (from its bufferView, data URI or file beside)."""
         image = self.item(self.gltf.images, index, "image")
         if image.bufferView is not None:
-            return self.view_bytes(image.bufferView)[0]
+            return bytes(self.view_bytes(image.bufferView)[0])
         if image.uri and image.uri.startswith("data:"):
             return self._data_uri(image.uri, f"image {index}")
         if image.uri:
@@ -289,6 +314,27 @@ def read_gltf_file(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
     return parse_gltf_bytes(readable_file(path).read_bytes(), path)
 
 
+def _check_object_count(document: object, path: Path) -> None:
+    """Count the JSON's objects and arrays (fast) before pygltflib builds a dataclass of each
+    (slow: a few megabytes of empty nodes would take it hours)."""
+    allowed = limits.current().gltf_objects
+    pending, seen = [document], 0
+    while pending:
+        value = pending.pop()
+        if isinstance(value, dict):
+            pending.extend(value.values())
+        elif isinstance(value, list):
+            pending.extend(value)
+        else:
+            continue
+        seen += 1
+        if seen > allowed:
+            raise InputError(
+                f"glTF holds more than {allowed:,} JSON objects and arrays (raise the limit with --max-gltf-objects)",
+                path,
+            )
+
+
 def _check_glb_chunks(data: bytes) -> None:
     """A GLB's chunk lengths must fit the file (pygltflib would slice short and read on)."""
     at = 12
@@ -312,10 +358,11 @@ def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | 
             if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
                 raise ValueError("GLB header length does not match the file size")
             _check_glb_chunks(data)
+            _check_object_count(json.loads(data[20 : 20 + struct.unpack_from("<I", data, 12)[0]]), path)
             gltf = pygltflib.GLTF2.load_from_bytes(data)
             blob = gltf.binary_blob()
         else:
-            json.loads(data.decode("utf-8"))
+            _check_object_count(json.loads(data.decode("utf-8")), path)
             gltf, blob = pygltflib.GLTF2.from_json(data.decode("utf-8")), None
     except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
         detail = (

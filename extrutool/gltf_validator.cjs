@@ -15,8 +15,17 @@ function confined(file, uri) {
   if (/^[a-zA-Z][a-zA-Z0-9+.-]*:/.test(uri) || uri.startsWith("/") || uri.startsWith("\\")) {
     throw new Error(`refused: ${uri} is not a relative file path`);
   }
-  const folder = fs.realpathSync(path.dirname(path.resolve(file)));
-  const resolved = fs.realpathSync(path.resolve(folder, decodeURIComponent(uri)));
+  const relative = decodeURIComponent(uri);
+  if (relative.includes("\0")) {
+    throw new Error(`refused: ${uri} holds a NUL character`);
+  }
+  const folder = fs.realpathSync(path.dirname(fs.realpathSync(file)));
+  let resolved;
+  try {
+    resolved = fs.realpathSync(path.resolve(folder, relative));
+  } catch (error) {
+    throw new Error(`refused: ${uri.slice(0, 120)} cannot be resolved to a file beside the asset`);
+  }
   if (!resolved.startsWith(folder + path.sep)) {
     throw new Error(`refused: ${uri} points outside the asset's folder`);
   }

@@ -159,25 +159,30 @@ def write_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dict
     return Path(path)
 
 
+def check_image_header(path: str | os.PathLike[str], origin: str | os.PathLike[str], what: str) -> None:
+    """Read only an image file's header: refuse it if it cannot be read or declares more than
+    the limits allow (for commands that carry images, or hand them to other decoders)."""
+    with _decoder_chatter() as chatter:
+        image_input = oiio.ImageInput.open(str(path), _data_spec_config())
+        if image_input is None:
+            reason = (oiio.geterror().strip().splitlines() or chatter or ["unknown format"])[0]
+            raise InputError(f"{what}: not a readable image ({reason.strip()[:160]})", origin)
+        try:
+            spec = image_input.spec()
+            check_image_size(spec.width, spec.height, spec.nchannels, origin)
+        except InputError as error:
+            raise InputError(f"{what}: {error.message}", origin) from None
+        finally:
+            image_input.close()
+
+
 def check_image_bytes(data: bytes, origin: str | os.PathLike[str], what: str) -> None:
-    """Read only the header of an image held in memory: refuse it if it cannot be read or
-    declares more than the limits allow (for commands that carry images without decoding them)."""
+    """:func:`check_image_header` for an image held in memory (a glTF's embedded image)."""
     suffix = ".png" if data[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
     with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
         tmp = Path(folder) / f"embedded{suffix}"
         tmp.write_bytes(data)
-        with _decoder_chatter() as chatter:
-            image_input = oiio.ImageInput.open(str(tmp), _data_spec_config())
-            if image_input is None:
-                reason = (oiio.geterror().strip().splitlines() or chatter or ["unknown format"])[0]
-                raise InputError(f"{what}: not a readable image ({reason.strip()[:160]})", origin)
-            try:
-                spec = image_input.spec()
-                check_image_size(spec.width, spec.height, spec.nchannels, origin)
-            except InputError as error:
-                raise InputError(f"{what}: {error.message}", origin) from None
-            finally:
-                image_input.close()
+        check_image_header(tmp, origin, what)
 
 
 def decode_image_bytes(data: bytes, suffix: str, origin: str | os.PathLike[str]) -> Image:

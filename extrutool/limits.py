@@ -24,6 +24,7 @@ class Limits:
     data_uri_bytes: int = 256 * MIB  # one base64 data URI, decoded
     triangles: int = 50_000_000  # of one asset, all primitives together
     file_bytes: int = 4096 * MIB  # one input file (a .glb, .gltf, or a buffer or image beside it)
+    gltf_objects: int = 100_000  # JSON objects and arrays in one glTF (pygltflib takes ~0.25 ms each)
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():

@@ -55,12 +55,26 @@ REFUSED = {
     "lying-accessor-count.glb": "needs 12000000000 bytes but its bufferView holds 48",
     "view-past-buffer.glb": "bufferView 0 runs past the end of buffer 0",
     "lying-chunk-length.glb": "chunk of 56128 bytes runs past the end of the file",
+    "zeros-position.glb": "has neither a bufferView nor sparse values",
+    "zeros-with-sparse.glb": "of zeros with no bufferView, over the limit",
+    "sparse-without-values.glb": "sparse needs both indices and values",
+    "tiny-stride.glb": "byteStride 1 is smaller than its 12-byte elements",
+    "many-views.glb": "more than 4x their buffers'",
+    "buffer-nul.gltf": "holds a NUL character",
+    "buffer-long-uri.gltf": "cannot be resolved to a file beside the asset",
+    "many-nodes.gltf": "more than 100,000 JSON objects and arrays",
+    "texture-bomb.obj": "texture 'texture-bomb.png': image is 16000x11000",
 }
 IMAGES = {
     "huge-declared.jpg": "claims a 3433 MB image",
     "huge-declared.tif": "claims a 9536 MB image",
     "huge-declared.exr": TOO_LARGE,
+    "texture-bomb.png": "over the limit of 67,108,864",
 }
+#: What is only read by some commands: the material file beside an OBJ; views that only
+#: commands rewriting the asset copy (a preview reads them in place).
+NOT_AN_INPUT = {"texture-bomb.mtl"}
+ONLY = {"many-views.glb": ("apply", "unwrap"), "texture-bomb.obj": ("apply", "unwrap")}
 #: Lies about sizes: run where memory is limited and measured.
 MEMORY = [
     "billion-triangles.glb",
@@ -71,21 +85,30 @@ MEMORY = [
     "huge-declared.jpg",
     "huge-declared.tif",
     "huge-declared.exr",
+    "zeros-position.glb",
+    "zeros-with-sparse.glb",
+    "tiny-stride.glb",
+    "many-views.glb",
+    "many-nodes.gltf",
+    "texture-bomb.obj",
+    "texture-bomb.png",
 ]
 
 
 def _commands(name: str, out: Path) -> list[list[str]]:
     path = str(HOSTILE / name)
     if name in IMAGES:
-        return [
+        commands = [
             ["bake", path, "-o", str(out / "m.png")],
             ["apply", str(GOOD / "quad.obj"), "-m", path, "-o", str(out / "a.glb"), "--depth", "0.05"],
         ]
-    return [
-        ["preview", path, "-o", str(out / "p.png"), "--size", "32x32"],
-        ["apply", path, "-m", str(GOOD / "map.png"), "-o", str(out / "a.glb"), "--depth", "0.05"],
-        ["unwrap", path, "-o", str(out / "u.glb")],
-    ]
+    else:
+        commands = [
+            ["preview", path, "-o", str(out / "p.png"), "--size", "32x32"],
+            ["apply", path, "-m", str(GOOD / "map.png"), "-o", str(out / "a.glb"), "--depth", "0.05"],
+            ["unwrap", path, "-o", str(out / "u.glb")],
+        ]
+    return [argv for argv in commands if argv[0] in ONLY.get(name, (argv[0],))]
 
 
 @pytest.fixture
@@ -103,7 +126,7 @@ def no_network(monkeypatch):
 def test_the_hostile_corpus_is_what_the_generator_makes():
     files = make_corpus.hostile_inputs(make_corpus.good_inputs())
     assert {p.name for p in HOSTILE.iterdir()} == set(files) | set(make_corpus.HOSTILE_LINKS)
-    assert set(REFUSED) | set(IMAGES) == set(files)
+    assert set(REFUSED) | set(IMAGES) | NOT_AN_INPUT == set(files)
     for link, target in make_corpus.HOSTILE_LINKS.items():
         assert (HOSTILE / link).is_symlink() and os.readlink(HOSTILE / link) == target
 
@@ -142,11 +165,13 @@ def _run_limited(argv: list[str]) -> tuple[int, str, int]:
 
 @pytest.mark.parametrize("name", MEMORY)
 def test_size_lies_are_refused_before_memory_is_allocated(tmp_path, name):
-    argv = _commands(name, tmp_path)[0]
-    code, err, peak_mb = _run_limited(argv)
-    assert code == 1 and len(err.strip().splitlines()) == 1, err
-    assert "out of memory" not in err and "Traceback" not in err, err
-    assert peak_mb < PEAK_RSS_MB, f"peak resident memory {peak_mb} MB"
+    message = {**REFUSED, **IMAGES}[name]
+    expected = (message,) if isinstance(message, str) else message
+    for argv in _commands(name, tmp_path):
+        code, err, peak_mb = _run_limited(argv)
+        assert code == 1 and len(err.strip().splitlines()) == 1, (argv[0], err)
+        assert any(m in err for m in expected) and "Traceback" not in err, (argv[0], err)
+        assert peak_mb < PEAK_RSS_MB, f"{argv[0]}: peak resident memory {peak_mb} MB"
 
 
 def test_the_memory_check_can_fail(tmp_path):
@@ -222,7 +247,7 @@ def test_limits_are_flags_with_defaults_for_ordinary_assets(gl, tmp_path, capfd)
     deliberately_invalid(padded)
 
 
-URI_CASES = sorted(name for name, message in REFUSED.items() if name.endswith(".gltf"))
+URI_CASES = sorted(name for name in REFUSED if name.startswith(("buffer-", "image-")))
 
 
 @pytest.mark.parametrize("name", URI_CASES)

@@ -295,6 +295,72 @@ def _billion_triangles(gltf: pygltflib.GLTF2) -> None:
     gltf.accessors[gltf.meshes[0].primitives[0].indices].count = 3_000_000_000
 
 
+def _zeros_position(document: dict) -> None:
+    """POSITION becomes 50 million vertices of zeros with no bufferView: memory from nothing."""
+    position = document["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    accessor = document["accessors"][position]
+    accessor.pop("bufferView")
+    accessor.pop("byteOffset", None)
+    accessor["count"] = 50_000_000
+
+
+def _zeros_with_sparse(document: dict) -> None:
+    """The same, with a sparse substitution, as glTF allows: still 3 GB of zeros."""
+    _zeros_position(document)
+    position = document["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    document["accessors"][position]["count"] = 250_000_000
+    document["accessors"][position]["sparse"] = {
+        "count": 1,
+        "indices": {"bufferView": 0, "componentType": 5125},
+        "values": {"bufferView": 0},
+    }
+
+
+def _sparse_without_values(document: dict) -> None:
+    position = document["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+    document["accessors"][position]["sparse"] = {"count": 1, "indices": {"bufferView": 0, "componentType": 5125}}
+
+
+def _tiny_stride(document: dict) -> None:
+    """A stride of one byte: every 12-byte position read from one byte further on."""
+    document["bufferViews"][0]["byteStride"] = 1
+
+
+def _many_views(document: dict) -> None:
+    """600 views of the whole buffer: each one copied would make the file 600 times its size."""
+    whole = {"buffer": 0, "byteOffset": 0, "byteLength": document["buffers"][0]["byteLength"]}
+    document["bufferViews"] += [dict(whole) for _ in range(600)]
+
+
+def _uri_with(buffer_uri: str) -> Callable[[dict], None]:
+    def change(document: dict) -> None:
+        document["buffers"][0]["uri"] = buffer_uri
+
+    return change
+
+
+def _obj_with_texture(good: dict[str, bytes]) -> dict[str, bytes]:
+    """An OBJ whose MTL texture is a 171 KB PNG of 16000 x 11000 pixels (a real one: it decodes)."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    width, height = 16000, 11000
+    rows = (b"\0" * (width + 1)) * height
+    png = (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(rows, 9))
+        + chunk(b"IEND", b"")
+    )
+    obj = b"mtllib texture-bomb.mtl\nusemtl bomb\n" + good["quad.obj"]
+    return {
+        "texture-bomb.obj": obj,
+        "texture-bomb.mtl": b"newmtl bomb\nmap_Kd texture-bomb.png\n",
+        "texture-bomb.png": png,
+    }
+
+
 def hostile_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
     """Files made to turn a reader against its machine: reads outside the asset's folder or off
     the network, and declared sizes that would exhaust memory."""
@@ -328,7 +394,15 @@ def hostile_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
         "huge-declared.exr": _exr_declaring(100_000, 100_000),
         "huge-declared.tif": _tiff_declaring(100_000, 100_000),
         "lying-chunk-length.glb": _lying_chunk(glb),
-    }
+        "zeros-position.glb": _edit_glb_json(glb, _zeros_position),
+        "zeros-with-sparse.glb": _edit_glb_json(glb, _zeros_with_sparse),
+        "sparse-without-values.glb": _edit_glb_json(glb, _sparse_without_values),
+        "tiny-stride.glb": _edit_glb_json(glb, _tiny_stride),
+        "many-views.glb": _edit_glb_json(glb, _many_views),
+        "buffer-nul.gltf": _as_gltf(glb, buffer_uri="quad%00.bin"),
+        "buffer-long-uri.gltf": _as_gltf(glb, buffer_uri="a/" * 3000 + "quad.bin"),
+        "many-nodes.gltf": json.dumps({"asset": {"version": "2.0"}, "nodes": [{}] * 150_000}).encode(),
+    } | _obj_with_texture(good)
 
 
 #: Symbolic links in the hostile corpus: name -> where it points (out of its folder).
