@@ -64,6 +64,12 @@ def _check(value: object, hint: object, where: str, depth: int) -> str | None:
             if problem:
                 return problem
         return None
+    if hint is pygltflib.Attributes and isinstance(value, dict):  # morph targets stay plain dicts
+        for name, index in value.items():
+            problem = _check(index, int, f"{where}.{name}", depth + 1)
+            if problem:
+                return problem
+        return None
     if isinstance(hint, type):
         if not isinstance(value, hint):
             return f"{where} must be an object, not {_describe(value)}"

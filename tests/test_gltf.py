@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 
 import numpy as np
 import pygltflib
@@ -197,3 +198,76 @@ def test_standard_views_frame_the_asset_and_turned_cameras_keep_their_distance()
     assert np.linalg.norm(after) == pytest.approx(np.linalg.norm(before))
     angle = np.degrees(np.arccos(np.dot(before, after) / np.linalg.norm(before) ** 2))
     assert angle == pytest.approx(1.0) and turned.target == camera.target
+
+
+VALID_DOCUMENT = {
+    "asset": {"version": "2.0", "generator": "hand"},
+    "meshes": [
+        {"primitives": [{"attributes": {"POSITION": 0, "_CUSTOM": 1}, "targets": [{"POSITION": 1}]}], "weights": [0.5]}
+    ],
+    "accessors": [
+        {"componentType": 5126, "count": 3, "type": "VEC3", "max": [1, 1, 1], "min": [0, 0, 0]},
+        {"componentType": 5126, "count": 3, "type": "VEC3"},
+    ],
+    "nodes": [{"mesh": 0, "weights": [1], "children": []}],
+    "scenes": [{"nodes": [0]}],
+    "scene": 0,
+    "animations": [
+        {
+            "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}],
+            "samplers": [{"input": 0, "output": 1, "interpolation": "LINEAR"}],
+        }
+    ],
+    "cameras": [{"type": "perspective", "perspective": {"yfov": 0.7, "znear": 0.1, "aspectRatio": 1.5}}],
+    "samplers": [{"magFilter": 9729, "wrapS": 10497}],
+    "materials": [
+        {
+            "extras": {"anything": [1, "two", None]},
+            "pbrMetallicRoughness": {
+                "baseColorFactor": [1, 1, 1, 1],
+                "baseColorTexture": {
+                    "index": 0,
+                    "texCoord": 0,
+                    "extensions": {"KHR_texture_transform": {"scale": [2, 2]}},
+                },
+            },
+            "extensions": {"KHR_materials_unlit": {}},
+            "alphaCutoff": 0.5,
+            "emissiveFactor": [0, 0, 0],
+        }
+    ],
+}
+
+
+@pytest.mark.parametrize(
+    ("change", "problem"),
+    [
+        (lambda d: None, None),  # morph targets, animations, cameras, samplers, extensions: all fine
+        (lambda d: d["meshes"].append(None), "not a valid glTF file"),  # pygltflib itself fails on these
+        (lambda d: d["accessors"][0].update(count="three"), "not a valid glTF file"),
+        (lambda d: d["accessors"][0].update(count=-3), "accessors[0].count must be a non-negative integer"),
+        (lambda d: d["accessors"].append(None), "accessors[2] must not be null"),
+        (lambda d: d["accessors"][0].update(bufferView=-1), "accessors[0].bufferView must be a non-negative"),
+        (lambda d: d["meshes"][0]["primitives"][0].update(attributes=5), "not a valid glTF file"),
+        (lambda d: d["meshes"][0]["primitives"][0]["targets"][0].update(NORMAL="x"), "targets[0].NORMAL must be"),
+        (lambda d: d["nodes"][0].update(children=[0, None]), "not a valid glTF file"),
+        (lambda d: d["scenes"][0].update(nodes=[0, -1]), "scenes[0].nodes[1] must be a non-negative integer"),
+        (lambda d: d["materials"][0].update(alphaCutoff=float("nan")), "alphaCutoff must be a finite number"),
+        (lambda d: d["cameras"][0].update(perspective=[0.7]), "not a valid glTF file"),
+    ],
+)
+def test_the_glTF_JSON_types_are_checked_before_reading(change, problem):
+    """Wrong JSON types never reach a reader: pygltflib refuses some while building its objects,
+    the type check (extrutool.gltf_schema) the rest, each as one InputError."""
+    from pathlib import Path
+
+    from extrutool.gltf_io import parse_gltf_bytes
+
+    document = copy.deepcopy(VALID_DOCUMENT)
+    change(document)
+    data = json.dumps(document).encode()
+    if problem is None:
+        parse_gltf_bytes(data, Path("asset.gltf"))
+    else:
+        with pytest.raises(InputError, match=re.escape(problem)):
+            parse_gltf_bytes(data, Path("asset.gltf"))
