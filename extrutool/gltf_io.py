@@ -502,7 +502,11 @@ def check_asset_input(reader: GltfReader) -> None:
     for _ in scene_nodes(reader):
         pass  # transforms and hierarchy (no cycles, no shared children)
     for index in range(len(gltf.images or [])):  # carried into the output: readable, within limits
-        check_image_bytes(reader.image_bytes(index), reader.origin, f"image {index}")
+        data = reader.image_bytes(index)
+        # PNG and JPEG, the formats glTF's core allows, are checked; others (KTX2, WebP through
+        # extensions) pass through as they are, never decoded here, bounded by the file limit.
+        if data[:8] == b"\x89PNG\r\n\x1a\n" or data[:3] == b"\xff\xd8\xff":
+            check_image_bytes(data, reader.origin, f"image {index}")
     _check_triangle_budget(reader, [primitive for mesh in gltf.meshes or [] for primitive in mesh.primitives])
     triangles = 0
     for index, mesh in enumerate(gltf.meshes or []):

@@ -461,3 +461,26 @@ def test_meshes_outside_every_scene_are_checked_and_rewritten(tmp_path):
     gltf.save_binary(str(library))
     assert main([*argv[:-4], "-o", str(tmp_path / "out2.glb"), "--depth", "0.1"]) == 1
     assert not (tmp_path / "out2.glb").exists()
+
+
+def test_images_in_formats_extrutool_does_not_decode_are_carried_through(tmp_path):
+    """apply checks the headers of the PNG and JPEG images it carries; a KTX2 image (through an
+    extension, with a fallback) is passed on untouched rather than refused."""
+    asset = tmp_path / "quad.glb"
+    extrutool.save_asset(
+        extrutool.apply(builtin.quad(), extrutool.bake(builtin.shape_sheet_image(64)), depth=0.05), asset
+    )
+    gltf = pygltflib.GLTF2().load(str(asset))
+    blob = gltf.binary_blob()
+    ktx2 = b"\xabKTX 20\xbb\r\n\x1a\n" + bytes(64)
+    offset = len(blob) + (-len(blob) % 4)
+    gltf.set_binary_blob(blob + bytes(offset - len(blob)) + ktx2)
+    gltf.buffers[0].byteLength = offset + len(ktx2)
+    gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=offset, byteLength=len(ktx2)))
+    gltf.images.append(pygltflib.Image(bufferView=len(gltf.bufferViews) - 1, mimeType="image/ktx2"))
+    gltf.save_binary(str(deliberately_invalid(asset)))  # an unused image: the validator says so
+    extrutool.save_map(extrutool.bake(builtin.shape_sheet_image(64)), tmp_path / "m.png")
+    out = deliberately_invalid(tmp_path / "out.glb")
+    assert main(["apply", str(asset), "-m", str(tmp_path / "m.png"), "-o", str(out), "--depth", "0.1"]) == 0
+    written = pygltflib.GLTF2().load(str(out))
+    assert any(image.mimeType == "image/ktx2" for image in written.images)
