@@ -43,7 +43,7 @@ class Tolerance:
 #: Named tolerances. ``exact``: pixel for pixel. ``default``: what the same renderer on another
 #: machine, or another software rasteriser, may change (measured: softpipe against llvmpipe on
 #: every golden scene). ``loose``: allowances for drivers that were not measured here (GPUs);
-#: it no longer catches a 2% depth change.
+#: it still catches a one-degree turn, but lets most 2% depth changes through.
 TOLERANCES: dict[str, Tolerance] = {
     "exact": Tolerance(0.0, 0.0),
     "default": Tolerance(1e-3, 2e-4),
