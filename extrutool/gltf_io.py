@@ -234,7 +234,14 @@ class GltfReader:
         return np.ascontiguousarray(raw).view(dtype).reshape(count, width)
 
     def image_bytes(self, index: int) -> bytes:
-        """The encoded bytes of image ``index`` (from its bufferView, data URI or file beside)."""
+        """The encoded bytes of image ``index`` (from its bufferView, data URI or file beside),
+        read once: the input checks and the copy into a new document share them."""
+        cache = self.__dict__.setdefault("_image_bytes", {})
+        if index not in cache:
+            cache[index] = self._read_image_bytes(index)
+        return cache[index]
+
+    def _read_image_bytes(self, index: int) -> bytes:
         image = self.item(self.gltf.images, index, "image")
         if image.bufferView is not None:
             return bytes(self.view_bytes(image.bufferView)[0])
