@@ -2,8 +2,11 @@
 // u_light_directions point from the surface towards each light (world space, unit length); the
 // lights add up, clamped so that a surface is never brighter than its base colour.
 
+// LIGHT_COUNT is a define, not a uniform: a constant bound lets the compiler unroll the loop,
+// where one read from a uniform cost llvmpipe half the frame of a plain surface (1024x768, one
+// light: 3.8-4.7 ms against 1.9-2.4 ms).
+
 uniform vec3 u_light_directions[MAX_LIGHTS];
-uniform int u_light_count;
 uniform vec4 u_base_color;
 
 const float AMBIENT = 0.25;
@@ -18,10 +21,7 @@ vec3 shade_lambert(float lambert) {
 
 vec3 shade(vec3 normal) {
     float lambert = 0.0;
-    for (int i = 0; i < MAX_LIGHTS; ++i) {
-        if (i >= u_light_count) {
-            break;
-        }
+    for (int i = 0; i < LIGHT_COUNT; ++i) {
         lambert += lambert_of(normal, i);
     }
     return shade_lambert(lambert);

@@ -52,10 +52,7 @@ uniform vec2 u_tiles;            // map repetitions over the unit UV square
 float shadowed_lambert(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, inout int shadow_steps) {
     float lambert = 0.0;
     vec3 start = hit.outside;  // the view ray's last sample outside the shape, just before the wall
-    for (int i = 0; i < MAX_LIGHTS; ++i) {
-        if (i >= u_light_count) {
-            break;
-        }
+    for (int i = 0; i < LIGHT_COUNT; ++i) {
         float l = lambert_of(normal, i);
         vec3 to_light = world_to_map * u_light_directions[i];
         if (l > 0.0 && to_light.z < 0.0) {

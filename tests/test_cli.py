@@ -260,7 +260,9 @@ def test_bench_render_quick_writes_its_report(tmp_path, capfd, gl):
     assert all(isinstance(value, float) for value in reported)
     floors = [row["floor_ms"] for row in rows]  # the plane without a march, timed beside: reported, not bounded
     assert all(isinstance(value, float) for value in floors)
-    assert "| floor ms |" in report
+    assert "| floor ms | one read ms |" in report
+    reads = [row["one_read_ms"] for row in rows]  # one map read per pixel, timed beside: reported, not bounded
+    assert all(isinstance(value, float) for value in reads)
     assert all(row["normal_error_deg"] is not None for row in rows)  # the quick scene is the text map
     knobs = {(knob["knob"], knob["setting"]) for knob in raw["knobs"]}
     assert ("map precision (512²)", "16-bit levels (float texture)") in knobs

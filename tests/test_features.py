@@ -89,6 +89,21 @@ def test_canonical_keys_drop_what_cannot_matter():
         RenderFeatures(debug_view="wireframe").canonical()
 
 
+def test_the_light_count_is_compiled_in(gl):
+    """The lights' loop is bounded by a define, which the compiler unrolls (a bound read from a
+    uniform cost llvmpipe half a plain surface's frame); debug views shade nothing and share
+    one program whatever the lights."""
+    three = replace(MARCH, lights=3)
+    assert "#define LIGHT_COUNT 3" in compose("surface.frag", three)
+    assert not any("u_light_count" in line for line in _compiled(three))
+    cache = ProgramCache(gl)
+    assert cache.get(three) is not cache.get(MARCH)
+    assert cache.get(replace(three, debug_view="normals")) is cache.get(replace(MARCH, debug_view="normals"))
+    for bad in (-1, 9, 1.0, True):
+        with pytest.raises(ValueError, match="light count"):
+            replace(MARCH, lights=bad).canonical()
+
+
 def test_different_keys_give_different_programs_and_equal_keys_one(gl):
     cache = ProgramCache(gl)
     keys = [MARCH, RenderFeatures()] + [features for features, _ in FEATURE_MARKERS.values()]

@@ -8,6 +8,7 @@ test_ground_truth.py also carries the bake's sub-texel discretisation.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -752,6 +753,27 @@ def test_relief_and_pom_share_the_search_and_differ_in_the_refinement(gl, techni
         extrutool.preview(assets[30], size=SIZE, camera=camera, technique="cone", shadows=True)
     with pytest.raises(extrutool.UsageError, match="unknown technique"):
         extrutool.preview(assets[30], size=SIZE, camera=camera, technique="steep")
+
+
+def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, technique_scenes):
+    """bench render's lower bound, one_read.frag, reads the map once, where the view ray enters
+    it: it covers exactly the pixels each technique settles on the shape's top at its first
+    sample (hit depth 0), and nothing else. Were it to read elsewhere, or less than a technique
+    must, its time would bound nothing."""
+    from extrutool.gltf_io import load_scene
+    from extrutool.preview import default_light
+    from extrutool.render.renderer import RenderSettings, SceneRenderer
+
+    assets, truths = technique_scenes
+    with SceneRenderer(load_scene(assets[30])) as renderer:
+        for theta, (camera, footprint, _) in truths.items():
+            settings = RenderSettings(SIZE, camera, (default_light(camera),))
+            read_once = renderer.render(settings, fragment="one_read.frag").image[..., 3] > 0
+            assert read_once.sum() > 0.1 * footprint.sum(), theta
+            for technique in ("extrusion", "relief", "cone"):
+                frame = renderer.render(dataclasses.replace(settings, stats=True, technique=technique))
+                tops = (frame.image[..., 3] > 0) & (frame.hit_depth == 0.0)
+                assert (read_once == tops).all(), (theta, technique)
 
 
 def test_the_benchmarks_exact_cast_matches_the_real_solid(gl, sheet):

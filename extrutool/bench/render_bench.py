@@ -43,6 +43,7 @@ from .truth import cast, quad_frame
 
 DEPTH = 0.1  # metres, on a 2 m plane
 FLOOR = "floor"  # the round-robin's entry for the plane without a march (Row.floor_ms)
+ONE_READ = "one read"  # the round-robin's entry for the plane and one map read per pixel (Row.one_read_ms)
 FOV_DEG = 50.0
 IOU_EQUAL = 0.995  # "equal accuracy" for the speed comparison
 REFERENCE_SIZE = {False: 4096, True: 1024}  # the analytic shapes' raster for the knobs (by quick)
@@ -83,6 +84,9 @@ class Row:
     # The same frame with the march compiled out (the plane drawn, interpolated and lit): the work
     # every technique's frame does whatever its march costs. Timed in the same round-robin.
     floor_ms: float | None = None
+    # The plane drawn and the map read once per pixel, where the view ray enters it (one_read.frag):
+    # the least any technique here does, so no frame of theirs can be shorter. Same round-robin.
+    one_read_ms: float | None = None
 
 
 class Progress:
@@ -127,6 +131,8 @@ def _timed_frame(renderer: SceneRenderer, settings: RenderSettings, entry: str) 
     """Milliseconds of one frame of a technique, or of the floor (the plane with no march)."""
     if entry == FLOOR:
         return renderer.render(settings, adjust=_no_march).frame_ms
+    if entry == ONE_READ:
+        return renderer.render(settings, fragment="one_read.frag").frame_ms
     return renderer.render(replace(settings, technique=entry)).frame_ms
 
 
@@ -249,7 +255,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
                             truth = truths[size, shape, screen, angle]
                             settings = RenderSettings(screen, camera, (default_light(camera),))
                             measured = {t: _measure(renderer, settings, truth, t, shape == "text") for t in TECHNIQUES}
-                            entries = (*TECHNIQUES, FLOOR)
+                            entries = (*TECHNIQUES, FLOOR, ONE_READ)
                             times: dict[str, list[float]] = {t: [] for t in entries}
                             for entry in entries:  # warm-up: compile and first draw
                                 _timed_frame(renderer, settings, entry)
@@ -272,6 +278,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
                                         depth_error,
                                         normal_error,
                                         statistics.median(times[FLOOR]),
+                                        statistics.median(times[ONE_READ]),
                                     )
                                 )
                             if (
@@ -401,17 +408,20 @@ def _report(rows: list[Row], plan: dict, quick: bool, seconds: float, interrupte
     lines += [
         "## All measurements",
         "",
-        "The floor is the same scene's frame with the march compiled out (the plane drawn and lit), timed in",
-        "the same round-robin: what every technique's frame costs before its march.",
+        "The floor is the same scene's frame with the march compiled out (the plane drawn and lit); the one-read",
+        "frame draws the plane and reads the map once per pixel, nothing more. Both are timed in the same",
+        "round-robin: what every technique's frame costs before its march, and the least it can cost.",
         "",
-        "| screen | map | angle | technique | steps | ms | floor ms | iterations | IoU | depth error "
+        "| screen | map | angle | technique | steps | ms | floor ms | one read ms | iterations | IoU | depth error "
         "| wall normal error (deg) |",
-        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for r in rows:
         lines.append(
             f"| {r.screen} | {r.shape} {r.map_size}² | {r.angle:g} | {r.technique} | {r.steps} | {r.frame_ms:.2f} | "
             + ("–" if r.floor_ms is None else f"{r.floor_ms:.2f}")
+            + " | "
+            + ("–" if r.one_read_ms is None else f"{r.one_read_ms:.2f}")
             + f" | {r.mean_iterations:.2f} | {r.iou:.4f} | {r.depth_error:.4f} | "
             + ("–" if r.normal_error_deg is None else f"{r.normal_error_deg:.2f}")
             + " |"
@@ -469,7 +479,7 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             f"over {len(speedups)} scenes ({paper_config[0].screen}, {paper_config[0].map_size}²)."
         )
     equal, never, skipped = [], 0, 0
-    ceilings, march_ratios = [], []
+    ceilings, reachable, march_ratios = [], [], []
     for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
         fastest: dict[str, Row | None] = {}
         for technique in TECHNIQUES:
@@ -488,10 +498,14 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             if theirs is None:
                 never += 1
                 continue
-            equal.append(theirs.frame_ms / ours.frame_ms)
+            ratio = theirs.frame_ms / ours.frame_ms
+            equal.append(ratio)
+            if theirs.one_read_ms:
+                # No technique's frame is shorter than the one-read frame timed beside theirs.
+                ceilings.append(theirs.frame_ms / theirs.one_read_ms)
+                if ceilings[-1] >= 3.0:
+                    reachable.append(ratio)
             if theirs.floor_ms and ours.floor_ms:
-                # A march that cost nothing would leave the floor: no march can beat this ratio.
-                ceilings.append(theirs.frame_ms / theirs.floor_ms)
                 own_march = ours.frame_ms - ours.floor_ms
                 # A difference of two medians: below a tenth of the floor it is mostly noise.
                 if own_march > 0.1 * ours.floor_ms:
@@ -507,14 +521,25 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
         )
     if ceilings:
         out_of_reach = sum(c < 3.0 for c in ceilings)
-        floors = [r.floor_ms / r.frame_ms for r in rows if r.technique == "extrusion" and r.floor_ms]
+        ours_rows = [r for r in rows if r.technique == "extrusion" and r.floor_ms and r.one_read_ms]
+        floors = [r.floor_ms / r.frame_ms for r in ours_rows]
+        reads = [r.one_read_ms / r.frame_ms for r in ours_rows]
+        met = [m for m in reachable if m >= 3.0]
         lines.append(
-            "  - What no march can change: every frame includes drawing, interpolating and lighting the plane "
-            "itself (the floor: the same program with the march compiled out, timed in the same round-robin; "
-            f"median {statistics.median(floors):.0%} of extrusion mapping's frame). In {out_of_reach} of these "
-            f"{len(ceilings)} comparisons the other method's frame is under 3x that floor (down to "
-            f"{min(ceilings):.2f}x), so no march, however cheap, could be 3x faster there."
+            "  - What no technique can change: every frame draws and lights the plane (the floor: the same "
+            f"program with the march compiled out; median {statistics.median(floors):.0%} of extrusion mapping's "
+            "frame) and reads the map at least once per pixel, where the view ray enters it (the one-read frame: "
+            f"one_read.frag, nothing more; median {statistics.median(reads):.0%}), both timed in the same "
+            f"round-robin. In {out_of_reach} of these {len(ceilings)} comparisons the other method's frame is "
+            f"under 3x the one-read frame (down to {min(ceilings):.2f}x), so no technique, however it marched, "
+            "could be 3x faster there."
         )
+        if reachable:
+            lines.append(
+                f"  - In the {len(reachable)} comparisons where 3x is possible at all, extrusion mapping is 3x faster "
+                f"in {len(met)}: {min(reachable):.2f}x to {max(reachable):.2f}x "
+                f"(median {statistics.median(reachable):.2f}x)."
+            )
     if march_ratios:
         lines.append(
             "  - The march's own cost (frame time less the floor) at equal accuracy: extrusion mapping "

@@ -1,7 +1,8 @@
 """Shader programs composed from feature flags and cached by their canonical key.
 
-Only structural choices become ``#define``s; numbers stay uniforms, so the number of programs
-stays small and a parameter change never recompiles. Shader sources are the ``.glsl`` files
+Only structural choices become ``#define``s (the flags, refinement's step count and the number of
+lights: loop bounds, which the compiler then unrolls); numbers stay uniforms, so the number of
+programs stays small and a parameter change never recompiles. Shader sources are the ``.glsl`` files
 shipped in the package (``extrutool/shaders``, from the repository's ``shaders/``).
 """
 
@@ -36,6 +37,7 @@ class RenderFeatures:
     non_square: bool = False  # W != H: steps scale x and y by their own texel counts
     double_sided: bool = False  # back faces drawn too, each with its own extrusion into the surface
     technique: str = "extrusion"  # one of TECHNIQUES: the paper's march, or a height-field method
+    lights: int = 1  # directional lights shaded (a loop bound the compiler unrolls; 0 in debug views)
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
@@ -47,6 +49,11 @@ class RenderFeatures:
             or not 0 <= self.refine <= MAX_REFINE_STEPS
         ):
             raise ValueError(f"refinement steps must be an integer from 0 to {MAX_REFINE_STEPS}, got {self.refine!r}")
+        if isinstance(self.lights, bool) or not isinstance(self.lights, int) or not 0 <= self.lights <= MAX_LIGHTS:
+            raise ValueError(f"the light count must be an integer from 0 to {MAX_LIGHTS}, got {self.lights!r}")
+        if self.debug_view is not None and self.lights:
+            # A debug view draws no lighting: it shares one program whatever the lights.
+            return replace(self, lights=0).canonical()
         if self.technique not in TECHNIQUES:
             raise ValueError(f"unknown technique {self.technique!r}; choose one of {', '.join(TECHNIQUES)}")
         if not self.extrusion:
@@ -92,6 +99,7 @@ class RenderFeatures:
             "FEATURE_DOUBLE_SIDED": key.double_sided,
         }
         defines = {name: "1" for name, on in flags.items() if on}
+        defines["LIGHT_COUNT"] = str(key.lights)
         if key.refine:
             defines["FEATURE_REFINE"] = str(key.refine)
         if key.technique != "extrusion":

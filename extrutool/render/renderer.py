@@ -70,6 +70,7 @@ def features_for(
             shadows=settings.shadows,
             refine=settings.refine_steps,
             technique=settings.technique,
+            lights=len(settings.light_directions),
         )
     )
     frame = replace(frame, double_sided=primitive.double_sided)
@@ -329,7 +330,6 @@ class SceneRenderer:
             padded = np.zeros((MAX_LIGHTS, 3), np.float32)
             padded[: len(lights)] = lights
             uniform.write(padded[: uniform.array_length].tobytes())
-        _set(program, "u_light_count", len(lights))
         _set(program, "u_base_color", tuple(map(float, primitive.base_color)))
         material = primitive.extrusion
         if material is not None:
