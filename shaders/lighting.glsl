@@ -2,9 +2,9 @@
 // u_light_directions point from the surface towards each light (world space, unit length); the
 // lights add up, clamped so that a surface is never brighter than its base colour.
 
-// LIGHT_COUNT is a define, not a uniform: a constant bound lets the compiler unroll the loop,
-// where one read from a uniform cost llvmpipe half the frame of a plain surface (1024x768, one
-// light: 3.8-4.7 ms against 1.9-2.4 ms).
+// LIGHT_COUNT is a define, not a uniform: a constant bound lets the compiler unroll the loop.
+// Bounded by a uniform, the loop doubled a plain surface's frame on llvmpipe (1024x768, one
+// light: 3.8-4.7 ms against 1.9-2.4 ms, measured once against the uniform-bounded loop).
 
 uniform vec3 u_light_directions[MAX_LIGHTS];
 uniform vec4 u_base_color;

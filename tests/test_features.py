@@ -46,7 +46,7 @@ def _compiled(features: RenderFeatures) -> list[str]:
 
 def _code(features: RenderFeatures) -> list[str]:
     """The compiled lines without the feature flags' own #define lines."""
-    flags = ("#define FEATURE_", "#define DEBUG_VIEW_", "#define MARCH_COUNTS_STEPS")
+    flags = ("#define FEATURE_", "#define DEBUG_VIEW_", "#define MARCH_COUNTS_STEPS", "#define LIGHT_COUNT")
     return [line for line in _compiled(features) if not line.startswith(flags)]
 
 
@@ -95,7 +95,10 @@ def test_the_light_count_is_compiled_in(gl):
     one program whatever the lights."""
     three = replace(MARCH, lights=3)
     assert "#define LIGHT_COUNT 3" in compose("surface.frag", three)
-    assert not any("u_light_count" in line for line in _compiled(three))
+    assert "for (int i = 0; i < LIGHT_COUNT; ++i) {" in _compiled(three)  # the shading's loop
+    shadows = _compiled(replace(three, shadows=True))
+    assert shadows.count("for (int i = 0; i < LIGHT_COUNT; ++i) {") == 2  # and the shadows' one
+    assert "#define LIGHT_COUNT 0" in compose("surface.frag", replace(three, debug_view="depth"))
     cache = ProgramCache(gl)
     assert cache.get(three) is not cache.get(MARCH)
     assert cache.get(replace(three, debug_view="normals")) is cache.get(replace(MARCH, debug_view="normals"))

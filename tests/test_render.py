@@ -593,6 +593,10 @@ def test_self_shadows_match_a_cpu_shadow_cast(gl, tmp_path):
     assert shadowed[judged].mean() > 0.2 and agreement >= 0.99, (shadowed[judged].mean(), agreement)  # 0.996
     unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
     assert (unshadowed[..., 0][judged] > round(AMBIENT * BASE * 255) + 1).all()  # off: no wall is dark
+    # The same light twice (the unrolled loop's second pass marches its own shadow ray): the same
+    # walls are dark, and no others.
+    twice = extrutool.preview(path, size=SIZE, camera=camera, light=[light, light], shadows=True).astype(int)
+    assert (((twice[..., 0] <= round(AMBIENT * BASE * 255) + 1) == dark)[judged]).all()
 
 
 def test_double_sided_surfaces_show_their_own_extrusion_from_behind(gl, tmp_path, sheet):
@@ -755,7 +759,7 @@ def test_relief_and_pom_share_the_search_and_differ_in_the_refinement(gl, techni
         extrutool.preview(assets[30], size=SIZE, camera=camera, technique="steep")
 
 
-def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, technique_scenes):
+def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, tmp_path, sheet, technique_scenes):
     """bench render's lower bound, one_read.frag, reads the map once, where the view ray enters
     it: it covers exactly the pixels each technique settles on the shape's top at its first
     sample (hit depth 0), and nothing else. Were it to read elsewhere, or less than a technique
@@ -765,15 +769,21 @@ def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, techn
     from extrutool.render.renderer import RenderSettings, SceneRenderer
 
     assets, truths = technique_scenes
-    with SceneRenderer(load_scene(assets[30])) as renderer:
-        for theta, (camera, footprint, _) in truths.items():
-            settings = RenderSettings(SIZE, camera, (default_light(camera),))
-            read_once = renderer.render(settings, fragment="one_read.frag").image[..., 3] > 0
-            assert read_once.sum() > 0.1 * footprint.sum(), theta
-            for technique in ("extrusion", "relief", "cone"):
-                frame = renderer.render(dataclasses.replace(settings, stats=True, technique=technique))
-                tops = (frame.image[..., 3] > 0) & (frame.hit_depth == 0.0)
-                assert (read_once == tops).all(), (theta, technique)
+    # UVs in another unit square, and a map tiled 3 x 2 (not periodic: copies are clamped).
+    shifted = tmp_path / "shifted.glb"
+    quad = _quad_with_uvs([(u + 2.0, v - 1.0) for u, v in UPRIGHT])
+    extrutool.save_asset(extrutool.apply(quad, sheet, depth=DEPTH, tiles=(3, 2)), shifted)
+    for path in (assets[30], shifted):
+        with SceneRenderer(load_scene(path)) as renderer:
+            for theta, (camera, footprint, _) in truths.items():
+                settings = RenderSettings(SIZE, camera, (default_light(camera),))
+                read_once = renderer.render(settings, fragment="one_read.frag").image[..., 3] > 0
+                assert read_once.sum() > 0.1 * footprint.sum(), theta
+                techniques = ("extrusion", "relief", "cone") if path == assets[30] else ("extrusion",)
+                for technique in techniques:
+                    frame = renderer.render(dataclasses.replace(settings, stats=True, technique=technique))
+                    tops = (frame.image[..., 3] > 0) & (frame.hit_depth == 0.0)
+                    assert (read_once == tops).all(), (path.name, theta, technique)
 
 
 def test_the_benchmarks_exact_cast_matches_the_real_solid(gl, sheet):

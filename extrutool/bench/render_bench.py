@@ -128,7 +128,8 @@ def _no_march(features):
 
 
 def _timed_frame(renderer: SceneRenderer, settings: RenderSettings, entry: str) -> float:
-    """Milliseconds of one frame of a technique, or of the floor (the plane with no march)."""
+    """Milliseconds of one frame of a technique, of the floor (the plane with no march) or of the
+    one-read frame (the plane and one map read per pixel)."""
     if entry == FLOOR:
         return renderer.render(settings, adjust=_no_march).frame_ms
     if entry == ONE_READ:
@@ -480,6 +481,13 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
         )
     equal, never, skipped = [], 0, 0
     ceilings, reachable, march_ratios = [], [], []
+    # The one-read frame does the same work whatever the step budget, so its medians from every
+    # budget's round-robin are pooled per scene: one bound per scene, less at the mercy of noise.
+    one_read: dict[tuple, float] = {}
+    for key in {(r.screen, r.map_size, r.shape, r.angle) for r in rows}:
+        timed = [r.one_read_ms for r in rows if (r.screen, r.map_size, r.shape, r.angle) == key and r.one_read_ms]
+        if timed:
+            one_read[key] = statistics.median(timed)
     for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
         fastest: dict[str, Row | None] = {}
         for technique in TECHNIQUES:
@@ -500,9 +508,9 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
                 continue
             ratio = theirs.frame_ms / ours.frame_ms
             equal.append(ratio)
-            if theirs.one_read_ms:
-                # No technique's frame is shorter than the one-read frame timed beside theirs.
-                ceilings.append(theirs.frame_ms / theirs.one_read_ms)
+            if key in one_read:
+                # No technique's frame is shorter than the one-read frame.
+                ceilings.append(theirs.frame_ms / one_read[key])
                 if ceilings[-1] >= 3.0:
                     reachable.append(ratio)
             if theirs.floor_ms and ours.floor_ms:
@@ -525,14 +533,19 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
         floors = [r.floor_ms / r.frame_ms for r in ours_rows]
         reads = [r.one_read_ms / r.frame_ms for r in ours_rows]
         met = [m for m in reachable if m >= 3.0]
+        borderline = sum(2.7 <= c < 3.3 for c in ceilings)
+        # The bound's own check: a frame measured under it would disprove it (or show noise).
+        under = sum(r.frame_ms < r.one_read_ms for r in rows if r.one_read_ms)
         lines.append(
             "  - What no technique can change: every frame draws and lights the plane (the floor: the same "
             f"program with the march compiled out; median {statistics.median(floors):.0%} of extrusion mapping's "
             "frame) and reads the map at least once per pixel, where the view ray enters it (the one-read frame: "
             f"one_read.frag, nothing more; median {statistics.median(reads):.0%}), both timed in the same "
-            f"round-robin. In {out_of_reach} of these {len(ceilings)} comparisons the other method's frame is "
-            f"under 3x the one-read frame (down to {min(ceilings):.2f}x), so no technique, however it marched, "
-            "could be 3x faster there."
+            f"round-robin (pooled over the step budgets, per scene). In {out_of_reach} of these {len(ceilings)} "
+            f"comparisons the other method's frame is under 3x the one-read frame (down to {min(ceilings):.2f}x), "
+            f"so no technique, however it marched, could be 3x faster there; in {borderline} that ratio lies "
+            f"within 10% of 3x, where timing noise decides. {under} of {len(rows)} frames measured shorter than the "
+            "one-read frame timed beside them."
         )
         if reachable:
             lines.append(

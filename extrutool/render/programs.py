@@ -1,8 +1,9 @@
 """Shader programs composed from feature flags and cached by their canonical key.
 
 Only structural choices become ``#define``s (the flags, refinement's step count and the number of
-lights: loop bounds, which the compiler then unrolls); numbers stay uniforms, so the number of
-programs stays small and a parameter change never recompiles. Shader sources are the ``.glsl`` files
+lights: loop bounds, which the compiler then unrolls, so each light count has its own
+program); numbers stay uniforms, so the number of programs stays small and a parameter change
+never recompiles. Shader sources are the ``.glsl`` files
 shipped in the package (``extrutool/shaders``, from the repository's ``shaders/``).
 """
 
