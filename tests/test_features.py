@@ -90,8 +90,8 @@ def test_canonical_keys_drop_what_cannot_matter():
 
 
 def test_the_light_count_is_compiled_in(gl):
-    """The lights' loop is bounded by a define, which the compiler unrolls (a bound read from a
-    uniform cost llvmpipe half a plain surface's frame); debug views shade nothing and share
+    """The lights' loop is bounded by a define, which the compiler unrolls (bounded by a uniform,
+    the loop doubled a plain surface's frame on llvmpipe); debug views shade nothing and share
     one program whatever the lights."""
     three = replace(MARCH, lights=3)
     assert "#define LIGHT_COUNT 3" in compose("surface.frag", three)
