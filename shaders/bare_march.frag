@@ -5,14 +5,13 @@
 // degenerate-frame guard, without which the march is undefined.
 // A no-effect scene should cost no more than this: that is what compiling effects out is for.
 
-in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
-in vec3 v_dpdu;
-in vec3 v_dpdv;
+in vec3 v_ray;     // the view ray in map space and the rows of world-to-map (surface.vert)
+in vec3 v_map_dx;
+in vec3 v_map_dy;
+in float v_has_frame;
 
-uniform vec3 u_eye;
-uniform float u_depth;
 uniform vec2 u_tiles;
 
 layout(location = 0) out vec4 frag_color;
@@ -22,20 +21,16 @@ layout(location = 0) out vec4 frag_color;
 
 void main() {
     vec3 normal = normalize(v_normal);
-    mat3 frame = mat3(v_dpdu / u_tiles.x, v_dpdv / u_tiles.y, -normal * u_depth);
     // The march needs a frame: without this guard degenerate UVs give NaN (the one check kept).
-    float det = determinant(frame);
-    if (det * det > 1e-12 * dot(frame[0], frame[0]) * dot(frame[1], frame[1]) * dot(frame[2], frame[2])) {
-        mat3 world_to_map = inverse(frame);
+    if (v_has_frame > 0.5) {
         vec2 domain_lo = floor(v_uv) * u_tiles;
-        vec3 ray = world_to_map * (v_world - u_eye);
-        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles, true);
+        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), v_ray / v_has_frame, domain_lo, domain_lo + u_tiles, true);
         if (!hit.found) {
             discard;
         }
         if (!hit.top) {
             vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
-            vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
+            vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
         }
     }

@@ -135,6 +135,13 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
     float s_outside = 0.0;  // last parameter known to be outside the shape
     float d = HUGE;
     bool exhausted = true;
+#ifndef FEATURE_OUTWARD
+    // The way out of the current texel, per texel of position, is a multiply by this (hoisted:
+    // the loop divides by nothing), towards the texel's far side along the ray.
+    vec2 dir = ray.xy * TEXELS_PER_UNIT;  // texels per unit of s
+    vec2 inverse_dir = vec2(dir.x != 0.0 ? 1.0 / dir.x : HUGE, dir.y != 0.0 ? 1.0 / dir.y : HUGE);
+    vec2 far_side = step(0.0, dir);
+#endif
     for (int i = 0; i < MAX_STEPS_LIMIT; ++i) {
         if (i >= u_max_steps) {
             break;
@@ -158,15 +165,15 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
             break;
         }
         s_outside = s;
-        vec2 texel_position = p.xy * TEXELS_PER_UNIT;
 #ifdef FEATURE_OUTWARD
         // Stored levels are floored (one 8-bit level is max_distance/255), so neighbouring samples
         // may differ by a level more than the true distance: the field's slope stays below
         // sqrt(2) * (1 + max_distance/255) texels per texel.
         float safe = max(d - u_distance_slack, 0.0) / (SQRT2 * (1.0 + u_max_distance / 255.0));
 #else
-        float off_centre = length(texel_position - (floor(texel_position) + 0.5));
-        float safe = d - off_centre - HALF_DIAGONAL - u_distance_slack;
+        vec2 texel_position = p.xy * TEXELS_PER_UNIT;
+        vec2 texel_lo = floor(texel_position);
+        float safe = d - length(texel_position - texel_lo - 0.5) - HALF_DIAGONAL - u_distance_slack;
 #endif
         if (s >= s_end) {
             exhausted = false;  // left the volume
@@ -174,11 +181,9 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         }
         // How far this sample's distance can be trusted: to the exit, or, for a map that is not
         // periodic, to the edge of the copy it was read in (it knows nothing of its neighbours).
-        float s_limit = s_end;
 #ifdef FEATURE_TILED
         vec2 cell = floor(p.xy);
-        s_limit = min(s_end, s + box_exit(p.xy, ray.xy, cell, cell + 1.0));
-#endif
+        float s_limit = min(s_end, s + box_exit(p.xy, ray.xy, cell, cell + 1.0));
         if (safe >= speed * (s_limit - s)) {
             if (s_limit >= s_end) {
                 exhausted = false;  // no wall is reachable before the ray leaves the volume
@@ -187,14 +192,22 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
             s = min(s_limit + nudge, s_end);  // this copy is empty along the ray: on to the next
             continue;
         }
+        float s_next = min(s_limit + nudge, s_end);
+#else
+        if (safe >= speed * (s_end - s)) {
+            exhausted = false;  // no wall is reachable before the ray leaves the volume
+            break;
+        }
+        float s_next = s_end;
+#endif
 #ifdef FEATURE_OUTWARD
         // Never longer than half the outward width, so a grown hair-thin line cannot be skipped.
         float least = min(MIN_OUTWARD_STEP, max(0.5 * u_outward, 0.02)) / speed;
 #else
-        vec2 texel_lo = floor(texel_position);
-        float least = box_exit(texel_position, ray.xy * TEXELS_PER_UNIT, texel_lo, texel_lo + 1.0) + nudge;
+        vec2 to_edge = (texel_lo + far_side - texel_position) * inverse_dir;
+        float least = max(min(to_edge.x, to_edge.y), 0.0) + nudge;
 #endif
-        s = min(s + max(safe / speed, least), min(s_limit + nudge, s_end));
+        s = min(s + max(safe / speed, least), s_next);
     }
 
     if (!hit.found) {

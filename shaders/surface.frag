@@ -10,8 +10,13 @@
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
-in vec3 v_dpdu;
-in vec3 v_dpdv;
+#ifdef FEATURE_EXTRUSION
+in vec3 v_ray;      // the view ray in map space, from the vertex stage (see surface.vert)
+in vec3 v_map_dx;   // the rows of world-to-map: world-space gradients of map x, y and z
+in vec3 v_map_dy;
+in vec3 v_map_dz;
+in float v_has_frame;
+#endif
 
 uniform vec3 u_eye;
 
@@ -41,7 +46,6 @@ layout(location = 1) out vec4 frag_stats;
 #include "heightfield_march.glsl"
 #endif
 
-uniform float u_depth;           // extrusion depth in scene units
 uniform vec2 u_tiles;            // map repetitions over the unit UV square
 #endif
 
@@ -86,14 +90,20 @@ void main() {
     gl_FragDepth = gl_FragCoord.z;  // every path writes it: the polygon's own depth by default
 #endif
 #ifdef FEATURE_EXTRUSION
-    // Columns: world displacement per map unit along x and y, and per unit of z (the depth,
-    // into the surface). Inverting it takes the view ray into map space exactly, with the
-    // face's real world-per-UV scale.
-    mat3 frame = mat3(v_dpdu / u_tiles.x, v_dpdv / u_tiles.y, -normal * u_depth);
-    float det = determinant(frame);
-    if (det * det > 1e-12 * dot(frame[0], frame[0]) * dot(frame[1], frame[1]) * dot(frame[2], frame[2])) {
-        mat3 world_to_map = inverse(frame);
-        vec3 ray = world_to_map * (v_world - u_eye);
+    if (v_has_frame > 0.5) {
+        // The blend of the vertices that have a frame (the weight is 1 where all three do). Only
+        // the ray's length matters (the depth write reads distances along it); the rows give
+        // directions.
+        vec3 ray = v_ray / v_has_frame;
+        vec3 map_dz = v_map_dz;
+#ifdef FEATURE_DOUBLE_SIDED
+        // From behind, z runs the other way: the frame's third column, and with it the third row
+        // of its inverse, changes sign.
+        if (!gl_FrontFacing) {
+            ray.z = -ray.z;
+            map_dz = -map_dz;
+        }
+#endif
         vec2 domain_lo = floor(v_uv) * u_tiles;  // the UV unit square holding this fragment
 #ifdef FEATURE_TECHNIQUE
         MarchHit hit = heightfield_march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles);
@@ -115,20 +125,23 @@ void main() {
         hit_depth = hit.p.z;
         hit_uv = hit.p.xy / u_tiles;
 #ifdef FEATURE_DEPTH_WRITE
-        // Back from map space to the world: the frame maps map units to world displacements.
-        vec3 world_hit = v_world + frame * (hit.p - vec3(v_uv * u_tiles, 0.0));
+        // The hit lies on the view ray, the map-space image of P - eye from P: its z (depth from
+        // the polygon) says how far along it.
+        float along = ray.z > 0.0 ? hit.p.z / ray.z : 0.0;
+        vec3 world_hit = v_world + along * (v_world - u_eye);
         vec4 clip = u_view_projection * vec4(world_hit, 1.0);
         gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, gl_FragCoord.z, 1.0);
 #endif
         if (!hit.top) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
-            // it is (W gx, H gy, 0), and covectors go to world space by the transpose. It is
-            // read within the map copy the hit lies in: a map that does not repeat clamps at
+            // it is (W gx, H gy, 0), and covectors go to world space by the transpose of
+            // world-to-map, whose columns are the gradients of map x and y. It is read within the map copy the hit lies in: a map that does not repeat clamps at
             // its edges, and its UVs may sit in any unit square.
             vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
-            vec3 wall = transpose(world_to_map) * vec3(g * u_map_size, 0.0);
+            vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
 #ifdef FEATURE_SHADOWS
+            mat3 world_to_map = transpose(mat3(v_map_dx, v_map_dy, map_dz));
             lambert = shadowed_lambert(normal, hit, world_to_map, domain_lo, shadow_steps);
 #endif
         }

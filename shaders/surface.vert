@@ -1,6 +1,16 @@
 #version 330 core
 // Vertex stage shared by every surface program: positions arrive in world space (node
 // transforms are applied on upload), so only the view-projection is needed here.
+//
+// With FEATURE_EXTRUSION it also takes the view ray into map space, per vertex, as the paper
+// does (section 4: "the transformation of the view-ray and light vectors, from modeling space to
+// texture space, is performed per-vertex"), and rasterisation interpolates it. Map space is x, y
+// in map repetitions and z from the polygon (0) to the extrusion depth (1), so the vertex's frame
+// has columns dP/du / tiles.x, dP/dv / tiles.y and -normal * depth, with the face's real
+// world-per-UV scale. The ray is the unnormalised P - eye, linear in world space: where a
+// triangle's three frames agree (every flat face) its interpolation is exact; where they differ
+// (smooth normals, UVs stretched unevenly) it blends them, as the frames themselves are blended.
+// Done per fragment, the inverse and its guard cost llvmpipe a seventh of an extruded frame.
 
 in vec3 in_position;
 in vec3 in_normal;
@@ -13,14 +23,39 @@ uniform mat4 u_view_projection;
 out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
-out vec3 v_dpdu;
-out vec3 v_dpdv;
+
+#ifdef FEATURE_EXTRUSION
+uniform vec3 u_eye;
+uniform float u_depth;  // extrusion depth in scene units
+uniform vec2 u_tiles;   // map repetitions over the unit UV square
+
+out vec3 v_ray;      // P - eye in map space
+out vec3 v_map_dx;   // world-space gradients of map x, y and z: the rows of world-to-map
+out vec3 v_map_dy;
+out vec3 v_map_dz;
+// 1 where the vertex has a frame, 0 where it has none (degenerate UVs; its outputs above are
+// zero): interpolated, the weight of the vertices that have one. A fragment divides by it, so a
+// triangle with a frameless vertex blends the others' frames alone, and draws the plain surface
+// where that vertex weighs most.
+out float v_has_frame;
+#endif
 
 void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
-    v_dpdu = in_dpdu;
-    v_dpdv = in_dpdv;
+#ifdef FEATURE_EXTRUSION
+    mat3 frame = mat3(in_dpdu / u_tiles.x, in_dpdv / u_tiles.y, -normalize(in_normal) * u_depth);
+    float det = determinant(frame);
+    bool has_frame = det * det > 1e-12 * dot(frame[0], frame[0]) * dot(frame[1], frame[1]) * dot(frame[2], frame[2]);
+    // Degenerate UVs: zero vectors, never a division by zero (the fragment draws the plain surface).
+    mat3 world_to_map = has_frame ? inverse(frame) : mat3(0.0);
+    v_ray = world_to_map * (in_position - u_eye);
+    mat3 rows = transpose(world_to_map);
+    v_map_dx = rows[0];
+    v_map_dy = rows[1];
+    v_map_dz = rows[2];
+    v_has_frame = has_frame ? 1.0 : 0.0;
+#endif
     gl_Position = u_view_projection * vec4(in_position, 1.0);
 }
