@@ -5,13 +5,15 @@
 // degenerate-frame guard, without which the march is undefined.
 // A no-effect scene should cost no more than this: that is what compiling effects out is for.
 
+in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
-in vec3 v_ray;     // the view ray in map space and the rows of world-to-map (surface.vert)
-in vec3 v_map_dx;
+in vec3 v_map_dx;  // the rows of world-to-map (surface.vert)
 in vec3 v_map_dy;
+in vec3 v_map_dz;
 in float v_has_frame;
 
+uniform vec3 u_eye;
 uniform vec2 u_tiles;
 
 layout(location = 0) out vec4 frag_color;
@@ -24,7 +26,9 @@ void main() {
     // The march needs a frame: without this guard degenerate UVs give NaN (the one check kept).
     if (v_has_frame > 0.5) {
         vec2 domain_lo = floor(v_uv) * u_tiles;
-        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), v_ray / v_has_frame, domain_lo, domain_lo + u_tiles, true);
+        vec3 eye_to_fragment = (v_world - u_eye) / v_has_frame;
+        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(v_map_dz, eye_to_fragment));
+        MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles, true);
         if (!hit.found) {
             discard;
         }

@@ -11,8 +11,8 @@ in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
 #ifdef FEATURE_EXTRUSION
-in vec3 v_ray;      // the view ray in map space, from the vertex stage (see surface.vert)
-in vec3 v_map_dx;   // the rows of world-to-map: world-space gradients of map x, y and z
+in vec3 v_map_dx;   // the rows of world-to-map, from the vertex stage (see surface.vert):
+                    // world-space gradients of map x, y and z
 in vec3 v_map_dy;
 in vec3 v_map_dz;
 in float v_has_frame;
@@ -91,19 +91,20 @@ void main() {
 #endif
 #ifdef FEATURE_EXTRUSION
     if (v_has_frame > 0.5) {
-        // The blend of the vertices that have a frame (the weight is 1 where all three do). Only
-        // the ray's length matters (the depth write reads distances along it); the rows give
-        // directions.
-        vec3 ray = v_ray / v_has_frame;
+        // The fragment's own view ray, P - eye (linear in world space, so its interpolation is
+        // exact), taken into map space by the interpolated rows. Divided by the frame weight
+        // (1 where all three vertices have a frame), the rows keep their scale in a triangle
+        // that blends only two: the depth write reads lengths along the ray.
+        vec3 eye_to_fragment = (v_world - u_eye) / v_has_frame;
         vec3 map_dz = v_map_dz;
 #ifdef FEATURE_DOUBLE_SIDED
         // From behind, z runs the other way: the frame's third column, and with it the third row
         // of its inverse, changes sign.
         if (!gl_FrontFacing) {
-            ray.z = -ray.z;
             map_dz = -map_dz;
         }
 #endif
+        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(map_dz, eye_to_fragment));
         vec2 domain_lo = floor(v_uv) * u_tiles;  // the UV unit square holding this fragment
 #ifdef FEATURE_TECHNIQUE
         MarchHit hit = heightfield_march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles);
@@ -125,10 +126,10 @@ void main() {
         hit_depth = hit.p.z;
         hit_uv = hit.p.xy / u_tiles;
 #ifdef FEATURE_DEPTH_WRITE
-        // The hit lies on the view ray, the map-space image of P - eye from P: its z (depth from
-        // the polygon) says how far along it.
+        // The hit lies on the view ray, the map-space image of eye_to_fragment from P: its z
+        // (depth from the polygon) says how far along it.
         float along = ray.z > 0.0 ? hit.p.z / ray.z : 0.0;
-        vec3 world_hit = v_world + along * (v_world - u_eye);
+        vec3 world_hit = v_world + along * eye_to_fragment;
         vec4 clip = u_view_projection * vec4(world_hit, 1.0);
         gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, gl_FragCoord.z, 1.0);
 #endif

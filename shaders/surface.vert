@@ -2,15 +2,15 @@
 // Vertex stage shared by every surface program: positions arrive in world space (node
 // transforms are applied on upload), so only the view-projection is needed here.
 //
-// With FEATURE_EXTRUSION it also takes the view ray into map space, per vertex, as the paper
-// does (section 4: "the transformation of the view-ray and light vectors, from modeling space to
-// texture space, is performed per-vertex"), and rasterisation interpolates it. Map space is x, y
-// in map repetitions and z from the polygon (0) to the extrusion depth (1), so the vertex's frame
-// has columns dP/du / tiles.x, dP/dv / tiles.y and -normal * depth, with the face's real
-// world-per-UV scale. The ray is the unnormalised P - eye, linear in world space: where a
-// triangle's three frames agree (every flat face) its interpolation is exact; where they differ
-// (smooth normals, UVs stretched unevenly) it blends them, as the frames themselves are blended.
-// Done per fragment, the inverse and its guard cost llvmpipe a seventh of an extruded frame.
+// With FEATURE_EXTRUSION it also inverts the face's frame, per vertex, as the paper does
+// (section 4: "the transformation of the view-ray and light vectors, from modeling space to
+// texture space, is performed per-vertex"), and rasterisation interpolates the inverse's rows.
+// Map space is x, y in map repetitions and z from the polygon (0) to the extrusion depth (1), so
+// the vertex's frame has columns dP/du / tiles.x, dP/dv / tiles.y and -normal * depth, with the
+// face's real world-per-UV scale. Where a triangle's three frames agree (every flat face) the
+// interpolated rows are exact; where they differ (smooth normals, UVs stretched unevenly) they
+// blend, as the frames themselves would. Done per fragment, the inverse and its guard cost
+// llvmpipe 6-11% of an extruded frame.
 
 in vec3 in_position;
 in vec3 in_normal;
@@ -25,11 +25,9 @@ out vec3 v_normal;
 out vec2 v_uv;
 
 #ifdef FEATURE_EXTRUSION
-uniform vec3 u_eye;
 uniform float u_depth;  // extrusion depth in scene units
 uniform vec2 u_tiles;   // map repetitions over the unit UV square
 
-out vec3 v_ray;      // P - eye in map space
 out vec3 v_map_dx;   // world-space gradients of map x, y and z: the rows of world-to-map
 out vec3 v_map_dy;
 out vec3 v_map_dz;
@@ -50,7 +48,6 @@ void main() {
     bool has_frame = det * det > 1e-12 * dot(frame[0], frame[0]) * dot(frame[1], frame[1]) * dot(frame[2], frame[2]);
     // Degenerate UVs: zero vectors, never a division by zero (the fragment draws the plain surface).
     mat3 world_to_map = has_frame ? inverse(frame) : mat3(0.0);
-    v_ray = world_to_map * (in_position - u_eye);
     mat3 rows = transpose(world_to_map);
     v_map_dx = rows[0];
     v_map_dy = rows[1];
