@@ -9,8 +9,8 @@
 // the vertex's frame has columns dP/du / tiles.x, dP/dv / tiles.y and -normal * depth, with the
 // face's real world-per-UV scale. Where a triangle's three frames agree (every flat face) the
 // interpolated rows are exact; where they differ (smooth normals, UVs stretched unevenly) they
-// blend, as the frames themselves would. Done per fragment, the inverse and its guard cost
-// llvmpipe 6-11% of an extruded frame.
+// blend, as the frames themselves would. Done per fragment, the inverse and its guard (with the
+// march's divisions, since hoisted) made llvmpipe's extruded frame 1.06-1.11x slower.
 
 in vec3 in_position;
 in vec3 in_normal;
