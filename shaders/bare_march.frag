@@ -26,8 +26,9 @@ void main() {
     // The march needs a frame: without this guard degenerate UVs give NaN (the one check kept).
     if (v_has_frame > 0.5) {
         vec2 domain_lo = floor(v_uv) * u_tiles;
-        vec3 eye_to_fragment = (v_world - u_eye) / v_has_frame;
-        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(v_map_dz, eye_to_fragment));
+        vec3 eye_to_fragment = v_world - u_eye;
+        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(v_map_dz, eye_to_fragment))
+                   / v_has_frame;
         MarchHit hit = march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles, true);
         if (!hit.found) {
             discard;

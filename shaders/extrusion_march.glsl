@@ -139,7 +139,9 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
     // The way out of the current texel, per texel of position, is a multiply by this (hoisted:
     // the loop divides by nothing), towards the texel's far side along the ray.
     vec2 dir = ray.xy * TEXELS_PER_UNIT;  // texels per unit of s
-    vec2 inverse_dir = vec2(dir.x != 0.0 ? 1.0 / dir.x : HUGE, dir.y != 0.0 ? 1.0 / dir.y : HUGE);
+    // Clamped: the reciprocal of a denormal is infinite, and infinity times a texel edge the ray
+    // sits exactly on would be NaN (box_exit's division gave 0 there).
+    vec2 inverse_dir = clamp(vec2(dir.x != 0.0 ? 1.0 / dir.x : HUGE, dir.y != 0.0 ? 1.0 / dir.y : HUGE), -HUGE, HUGE);
     vec2 far_side = step(0.0, dir);
 #endif
     for (int i = 0; i < MAX_STEPS_LIMIT; ++i) {

@@ -92,10 +92,11 @@ void main() {
 #ifdef FEATURE_EXTRUSION
     if (v_has_frame > 0.5) {
         // The fragment's own view ray, P - eye (linear in world space, so its interpolation is
-        // exact), taken into map space by the interpolated rows. Divided by the frame weight
-        // (1 where all three vertices have a frame), the rows keep their scale in a triangle
-        // that blends only two: the depth write reads lengths along the ray.
-        vec3 eye_to_fragment = (v_world - u_eye) / v_has_frame;
+        // exact), taken into map space by the interpolated rows. Where a vertex has no frame the
+        // rows are the others' blend times the frame weight (1 where all three have one), so the
+        // weight is divided out: the ray is then P - eye's image under that blend, and a hit at
+        // s times the ray lies s times P - eye from P (the depth write).
+        vec3 eye_to_fragment = v_world - u_eye;
         vec3 map_dz = v_map_dz;
 #ifdef FEATURE_DOUBLE_SIDED
         // From behind, z runs the other way: the frame's third column, and with it the third row
@@ -104,7 +105,8 @@ void main() {
             map_dz = -map_dz;
         }
 #endif
-        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(map_dz, eye_to_fragment));
+        vec3 ray = vec3(dot(v_map_dx, eye_to_fragment), dot(v_map_dy, eye_to_fragment), dot(map_dz, eye_to_fragment))
+                   / v_has_frame;
         vec2 domain_lo = floor(v_uv) * u_tiles;  // the UV unit square holding this fragment
 #ifdef FEATURE_TECHNIQUE
         MarchHit hit = heightfield_march(vec3(v_uv * u_tiles, 0.0), ray, domain_lo, domain_lo + u_tiles);
@@ -126,8 +128,8 @@ void main() {
         hit_depth = hit.p.z;
         hit_uv = hit.p.xy / u_tiles;
 #ifdef FEATURE_DEPTH_WRITE
-        // The hit lies on the view ray, the map-space image of eye_to_fragment from P: its z
-        // (depth from the polygon) says how far along it.
+        // The hit lies on the view ray, s times P - eye from P, where s is its z (depth from the
+        // polygon) over the ray's.
         float along = ray.z > 0.0 ? hit.p.z / ray.z : 0.0;
         vec3 world_hit = v_world + along * eye_to_fragment;
         vec4 clip = u_view_projection * vec4(world_hit, 1.0);
@@ -135,9 +137,10 @@ void main() {
 #endif
         if (!hit.top) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
-            // it is (W gx, H gy, 0), and covectors go to world space by the transpose of
-            // world-to-map, whose columns are the gradients of map x and y. It is read within the map copy the hit lies in: a map that does not repeat clamps at
-            // its edges, and its UVs may sit in any unit square.
+            // it is (W gx, H gy, 0), and covectors go to world space through the rows of
+            // world-to-map (v_map_dx, v_map_dy: the gradients of map x and y). It is read
+            // within the map copy the hit lies in: a map that does not repeat clamps at its
+            // edges, and its UVs may sit in any unit square.
             vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
             vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;

@@ -7,9 +7,10 @@
 // texture space, is performed per-vertex"), and rasterisation interpolates the inverse's rows.
 // Map space is x, y in map repetitions and z from the polygon (0) to the extrusion depth (1), so
 // the vertex's frame has columns dP/du / tiles.x, dP/dv / tiles.y and -normal * depth, with the
-// face's real world-per-UV scale. Where a triangle's three frames agree (every flat face) the
-// interpolated rows are exact; where they differ (smooth normals, UVs stretched unevenly) they
-// blend, as the frames themselves would. Done per fragment, the inverse and its guard (with the
+// face's real world-per-UV scale. Where a triangle's three vertex frames agree (a flat face
+// whose vertices are its own, as every hard-edged low-poly face's are) the interpolated rows are
+// exact; where they differ (smooth normals, UVs stretched unevenly, vertices shared across a
+// crease) the inverses blend, which approximates inverting the blended frames. Done per fragment, the inverse and its guard (with the
 // march's divisions, since hoisted) made llvmpipe's extruded frame 1.06-1.11x slower.
 
 in vec3 in_position;
@@ -34,7 +35,7 @@ out vec3 v_map_dz;
 // 1 where the vertex has a frame, 0 where it has none (degenerate UVs; its outputs above are
 // zero): interpolated, the weight of the vertices that have one. A fragment divides by it, so a
 // triangle with a frameless vertex blends the others' frames alone, and draws the plain surface
-// where that vertex weighs most.
+// where frameless vertices carry half the weight or more.
 out float v_has_frame;
 #endif
 

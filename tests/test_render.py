@@ -276,38 +276,47 @@ def test_debug_views_and_stats(gl, tmp_path, sheet):
     assert from_above.mean_iterations < 1.5  # a vertical ray settles on its first sample
 
 
-def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, sheet, monkeypatch):
-    """A plain panel halfway down the extrusion: with the hit's depth written, walls behind it
-    hide and walls in front show, as with the real extruded solid and the same panel."""
+def _panel_scene(tmp_path, emap, quad):
+    """The quad extruded (red) and a plain panel (green) halfway down the extrusion's depth, in
+    one scene (so the hit's depth is written); with the truth of which shows where, from the
+    real extruded solid and the same panel, and a function giving what the preview shows (1
+    where the extrusion does, 2 where the panel does, 0 where neither)."""
     from extrutool.gltf_io import Scene, load_scene
-    from extrutool.render import renderer
 
     from .groundtruth import visible_ids
 
-    emap = sheet
-    quad = _quad_with_uvs(UPRIGHT)
     asset = tmp_path / "quad.glb"
     extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH, base_color=(0.9, 0.1, 0.1, 1.0)), asset)
     extruded = load_scene(asset).primitives[0]
     place = np.eye(4)
     place[:3, 3] = (0.15, -0.1, -DEPTH / 2)  # halfway down the extrusion's depth
     panel_mesh = builtin.quad(0.6, 0.6).transformed(place)
-    panel = Primitive(panel_mesh, (0.1, 0.9, 0.1, 1.0))
-    scene = Scene((extruded, panel))
+    scene = Scene((extruded, Primitive(panel_mesh, (0.1, 0.9, 0.1, 1.0))))
     camera = _camera(55.0, 200.0)
 
     face = quad.indices[0]
     frame = uv_frame(quad.positions[face], quad.uvs[face], DEPTH)
     solid = mesh_triangles(extruded_solid(texel_polygons(emap.shape), frame))
     truth = visible_ids([solid, panel_mesh.positions[panel_mesh.indices].reshape(-1, 3)], camera, SIZE)
-    footprint = coverage(quad.positions[quad.indices].reshape(-1, 3), camera, SIZE)
-    # Inside the quad's footprint (where the preview can draw walls), whichever the truth shows.
-    region = footprint & (truth > 0)
 
-    def shown() -> np.ndarray:  # 1 where the extrusion shows, 2 where the panel does
+    def shown() -> np.ndarray:
         image = extrutool.preview(scene, size=SIZE, camera=camera)
         ids = np.where(image[..., 0] > image[..., 1], 1, 2)
         return np.where(image[..., 3] > 0, ids, 0)
+
+    return camera, truth, shown
+
+
+def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, sheet, monkeypatch):
+    """A plain panel halfway down the extrusion: with the hit's depth written, walls behind it
+    hide and walls in front show, as with the real extruded solid and the same panel."""
+    from extrutool.render import renderer
+
+    quad = _quad_with_uvs(UPRIGHT)
+    camera, truth, shown = _panel_scene(tmp_path, sheet, quad)
+    footprint = coverage(quad.positions[quad.indices].reshape(-1, 3), camera, SIZE)
+    # Inside the quad's footprint (where the preview can draw walls), whichever the truth shows.
+    region = footprint & (truth > 0)
 
     with_depth = shown()
     agreement = (with_depth[region] == truth[region]).mean()
@@ -318,6 +327,42 @@ def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, 
     monkeypatch.setattr(renderer, "features_for", lambda p, s=None, *, others=False: flat(p, s, others=False))
     without = shown()
     assert (without[region] == truth[region]).mean() < agreement - 0.01  # the check can tell
+
+
+def test_a_frameless_vertex_leaves_the_rest_of_its_triangle_exact(gl, tmp_path, sheet, monkeypatch):
+    """One corner of the quad without a frame (as a vertex touching only degenerate-UV faces
+    has): its triangle draws the plain surface where that corner weighs half or more, and
+    elsewhere takes its other two vertices' frames alone, here the quad's true one, so the
+    extrusion there, walls hidden by the panel included (the depth written), is the real solid's."""
+    from extrutool.render import renderer
+
+    quad = _quad_with_uvs(UPRIGHT)
+    first, second = (set(map(int, triangle)) for triangle in quad.indices)
+    (corner,) = second - first  # in one triangle only: the other is untouched
+    others = [int(v) for v in quad.indices[1] if v != corner]
+    derivatives = renderer.uv_derivatives
+
+    def without_the_corner(positions, uvs, indices):
+        dpdu, dpdv = derivatives(positions, uvs, indices)
+        dpdu[corner] = dpdv[corner] = 0.0
+        return dpdu, dpdv
+
+    monkeypatch.setattr(renderer, "uv_derivatives", without_the_corner)
+    camera, truth, shown = _panel_scene(tmp_path, sheet, quad)
+    p = quad.positions
+    a, b, c = p[others[0]], p[others[1]], p[corner]
+
+    def weighing_less_than(weight: float) -> np.ndarray:  # pixels where the corner's weight is below it
+        near_a, near_b = a + weight * (c - a), b + weight * (c - b)
+        return coverage(np.array([a, near_a, near_b, a, near_b, b]), camera, SIZE)
+
+    blended = weighing_less_than(0.4) & (truth > 0)
+    plain = coverage(np.array([p[v] for v in quad.indices[1]]), camera, SIZE) & ~weighing_less_than(0.6)
+    drawn = shown()
+    assert blended.sum() > 2000 and ((truth == 2) & blended).sum() > 200  # the panel hides walls there
+    agreement = (drawn[blended] == truth[blended]).mean()
+    assert agreement >= 0.99, agreement
+    assert (drawn[plain] == 1).all()  # the plain surface, opaque, where the corner weighs most
 
 
 def test_several_views_in_one_call(gl, tmp_path, sheet):
