@@ -25,7 +25,7 @@ from .images import MAX_IMAGE_SIDE
 from .limits import DEFAULT_LIMITS, MIB, limits_in_effect
 from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
-from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS, TECHNIQUES
+from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -268,6 +268,7 @@ def _effects(args: argparse.Namespace) -> dict:
         "shadows": args.shadows,
         "refine_steps": args.refine,
         "technique": args.technique,
+        "wall_normals": args.wall_normals,
     }
 
 
@@ -570,6 +571,14 @@ def build_parser() -> argparse.ArgumentParser:
         default="extrusion",
         help="march with extrusion mapping (default) or, for comparison, relief mapping, parallax occlusion "
         "mapping (pom), cone step mapping (cone) or relaxed cone stepping, reading the shape as a height field",
+    )
+    preview.add_argument(
+        "--wall-normals",
+        choices=WALL_NORMALS,
+        default="bilinear",
+        help="where wall normals come from: the stored gradient read again, filtered, at the hit (bilinear, "
+        "default: smooth along curved walls) or the texel the march met the wall in (texel: one read fewer per "
+        "pixel, shading constant across each texel's stretch of wall)",
     )
     preview.add_argument(
         "--refine",

@@ -22,7 +22,7 @@ from .camera import orbit as orbit_cameras
 from .errors import UsageError
 from .gltf_io import Scene, load_scene
 from .images import MAX_IMAGE_SIDE
-from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES
+from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 
 DEFAULT_SIZE = (512, 512)
 
@@ -103,6 +103,7 @@ def preview_views(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
+    wall_normals: str = "bilinear",
 ) -> dict[str, np.ndarray]:
     """Render several views of one asset (loaded once, one GL context): named ``cameras``, or an
     ``orbit`` of that many views round it. Returns the images by view name, in order."""
@@ -120,6 +121,7 @@ def preview_views(
         "shadows": shadows,
         "refine_steps": refine_steps,
         "technique": technique,
+        "wall_normals": wall_normals,
     }
     settings = {name: _settings(scene, camera=camera, **options) for name, camera in cameras.items()}
     with SceneRenderer(scene) as renderer:  # uploaded once for every view
@@ -196,6 +198,7 @@ def _settings(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
+    wall_normals: str = "bilinear",
     stats: bool = False,
 ):
     """The checked frame settings for the preview options."""
@@ -212,9 +215,17 @@ def _settings(
         raise UsageError(f"unknown technique {technique!r}; choose one of {', '.join(TECHNIQUES)}")
     if shadows and technique != "extrusion":
         raise UsageError(f"self-shadowing is extrusion mapping's; {technique} draws without it")
+    if wall_normals not in WALL_NORMALS:
+        raise UsageError(f"unknown wall normals {wall_normals!r}; choose one of {', '.join(WALL_NORMALS)}")
+    if wall_normals != "bilinear" and technique != "extrusion":
+        raise UsageError(
+            f"wall normals from the march's texel are extrusion mapping's; {technique} reads them at the hit"
+        )
     chosen = resolve_camera(scene, (width, height), camera=camera, eye=eye, target=target, up=up, fov_deg=fov_deg)
     lights = _lights(light, chosen)
-    return RenderSettings((width, height), chosen, lights, debug, stats, shadows, int(refine_steps), technique)
+    return RenderSettings(
+        (width, height), chosen, lights, debug, stats, shadows, int(refine_steps), technique, wall_normals
+    )
 
 
 def _render(asset: Scene | ExtrudedAsset | str | os.PathLike[str], **options: Any):
@@ -238,6 +249,7 @@ def preview(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
+    wall_normals: str = "bilinear",
 ) -> np.ndarray:
     """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
 
@@ -250,10 +262,20 @@ def preview(
     extrusion). ``shadows`` shades walls that the extrusion itself hides from a light.
     ``refine_steps`` bisection steps refine outward hits (0: none). ``technique`` marches with one
     of :data:`TECHNIQUES` instead: the height-field methods the paper compares itself with
-    (``relief``, ``pom``, ``cone``, ``relaxed-cone``), for comparison.
+    (``relief``, ``pom``, ``cone``, ``relaxed-cone``), for comparison. ``wall_normals`` is one
+    of :data:`WALL_NORMALS`: ``bilinear`` (the stored gradient read again, filtered, at the hit)
+    or ``texel`` (taken from the texel the march met the wall in: one read fewer per pixel,
+    shading constant across each texel's stretch of wall).
     """
     options = {"size": size, "camera": camera, "eye": eye, "target": target, "up": up, "fov_deg": fov_deg}
-    effects = {"light": light, "debug": debug, "shadows": shadows, "refine_steps": refine_steps, "technique": technique}
+    effects = {
+        "light": light,
+        "debug": debug,
+        "shadows": shadows,
+        "refine_steps": refine_steps,
+        "technique": technique,
+        "wall_normals": wall_normals,
+    }
     return _render(asset, **options, **effects).image
 
 

@@ -98,6 +98,7 @@ struct MarchHit {
     vec3 p;       // hit point in map space
     vec3 outside; // the last point known to be outside the shape, just before the hit
     int steps;    // march iterations taken (counted only when MARCH_COUNTS_STEPS)
+    vec2 gradient;  // the stored gradient of the last texel read (kept only with FEATURE_TEXEL_NORMALS)
 };
 
 // Ray parameter at which a point moving from p along dir leaves the box [lo, hi].
@@ -120,7 +121,7 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
 // accept_exhausted: whether a ray that runs out of steps next to a wall counts as a hit (view
 // rays: yes, the wall is there; shadow rays: no, an unfinished march proves no blocker).
 MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accept_exhausted) {
-    MarchHit hit = MarchHit(false, false, origin, origin, 0);
+    MarchHit hit = MarchHit(false, false, origin, origin, 0, vec2(0.5));
     if (ray.z == 0.0) {
         return hit;  // along the surface: never enters the volume
     }
@@ -159,6 +160,11 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         vec4 texel = map_at(p.xy, sample_limit);
         bool inside = texel.a >= 0.5;
         d = texel.b * u_max_distance;
+#ifdef FEATURE_TEXEL_NORMALS
+        // The wall's normal, if this is where the ray meets it (or, out of steps, where it stops
+        // next to it): the texel holds it already, so no second read at the hit.
+        hit.gradient = texel.rg;
+#endif
 #endif
         if (inside) {
             hit.found = true;

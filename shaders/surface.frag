@@ -5,7 +5,8 @@
 // output with the march's iteration counts per pixel), FEATURE_DEPTH_WRITE (depth of the hit, so
 // extrusions meet other geometry and each other where real geometry would), FEATURE_OUTWARD,
 // FEATURE_SHADOWS, FEATURE_REFINE and FEATURE_NON_SQUARE (see extrusion_march.glsl),
-// FEATURE_DOUBLE_SIDED (back faces get their own extrusion, into the surface from behind).
+// FEATURE_DOUBLE_SIDED (back faces get their own extrusion, into the surface from behind),
+// FEATURE_TEXEL_NORMALS (wall normals from the march's own texel, not read again filtered).
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -141,7 +142,14 @@ void main() {
             // world-to-map (v_map_dx, v_map_dy: the gradients of map x and y). It is read
             // within the map copy the hit lies in: a map that does not repeat clamps at its
             // edges, and its UVs may sit in any unit square.
+#ifdef FEATURE_TEXEL_NORMALS
+            // From the texel the march met the wall in (paper 4.2): one read fewer per pixel
+            // (llvmpipe pays for the filtered read on every pixel, top faces too), at the price
+            // of shading constant across each texel's stretch of wall.
+            vec2 g = hit.gradient * 2.0 - 1.0;
+#else
             vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
+#endif
             vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
 #ifdef FEATURE_SHADOWS

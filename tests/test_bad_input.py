@@ -208,6 +208,8 @@ CASES = [
     (PREVIEW + " --orbit 0", 2, "--orbit: must be between 1 and 360", None),
     (PREVIEW + " --refine 99", 2, "--refine", None),
     (PREVIEW + " --technique ray-tracing", 2, "--technique", None),
+    (PREVIEW + " --wall-normals smooth", 2, "--wall-normals", None),
+    (PREVIEW + " --wall-normals texel --technique pom", 2, "wall normals from the march's texel", None),
     (UNWRAP + " --resolution 0", 2, "--resolution", None),
     (UNWRAP + " --time-limit -1", 2, "--time-limit", None),
     # Outputs in a missing or read-only folder, onto a folder, onto the input, of the wrong type.

@@ -267,6 +267,10 @@ def test_bench_render_quick_writes_its_report(tmp_path, capfd, gl):
     knobs = {(knob["knob"], knob["setting"]) for knob in raw["knobs"]}
     assert ("map precision (512²)", "16-bit levels (float texture)") in knobs
     assert ("self-shadowing (512²)", "on") in knobs
+    walls = {knob["setting"]: knob for knob in raw["knobs"] if knob["knob"] == "wall normals"}
+    assert set(walls) == {"bilinear", "texel"}
+    assert all(0.0 < knob["normal_error_deg"] < 90.0 and knob["iou"] > 0.9 for knob in walls.values())
+    assert walls["bilinear"]["iou"] == walls["texel"]["iou"]  # the same march: only the normals differ
     assert "## The bake and render knobs" in report
     assert (tmp_path / "docs" / "bench-render.png").stat().st_size > 1000
     assert "bench render [" in err

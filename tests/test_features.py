@@ -36,6 +36,7 @@ FEATURE_MARKERS = {
     "stats": (replace(MARCH, stats=True), "frag_stats = vec4("),
     "debug_view": (replace(MARCH, debug_view="iterations"), "frag_color = vec4(heat("),
     "technique": (replace(MARCH, technique="relief"), "MarchHit hit = heightfield_march("),
+    "wall_normals": (replace(MARCH, wall_normals="texel"), "hit.gradient = texel.rg;"),
 }
 
 
@@ -62,7 +63,7 @@ def test_a_features_code_is_compiled_only_when_its_key_asks(flag):
     assert not _has(_compiled(MARCH), marker), f"{flag}: its code is compiled into the bare march"
     for other, (other_features, _) in FEATURE_MARKERS.items():
         asked = getattr(other_features.canonical(), flag)
-        if not asked or asked == "extrusion":  # keys that do not ask for it
+        if not asked or asked in ("extrusion", "bilinear"):  # keys that do not ask for it
             assert not _has(_compiled(other_features), marker), f"{flag}: compiled in when only {other} was asked"
 
 
@@ -87,6 +88,23 @@ def test_canonical_keys_drop_what_cannot_matter():
     assert replace(MARCH, shadows=True, debug_view="normals").canonical().shadows is False
     with pytest.raises(ValueError, match="unknown debug view"):
         RenderFeatures(debug_view="wireframe").canonical()
+    # Wall normals from the march's texel: only where the march reads the hit's texel (the inward
+    # extrusion march) and a wall normal is drawn (the shading, the normals view).
+    texel = replace(MARCH, wall_normals="texel")
+    assert texel.canonical().wall_normals == "texel"
+    assert replace(texel, debug_view="normals").canonical().wall_normals == "texel"
+    for cannot in (
+        replace(texel, extrusion=False),
+        replace(texel, outward=True),
+        replace(texel, technique="relief"),
+        replace(texel, debug_view="iterations"),
+        replace(texel, debug_view="depth"),
+    ):
+        assert cannot.canonical().wall_normals == "bilinear", cannot
+    assert "vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;" in _compiled(MARCH)
+    assert not any(line.startswith("vec2 g = textureLod(u_map_linear") for line in _compiled(texel)), "read twice"
+    with pytest.raises(ValueError, match="unknown wall normals"):
+        replace(MARCH, wall_normals="smooth").canonical()
 
 
 def test_the_light_count_is_compiled_in(gl):

@@ -109,13 +109,17 @@ def _decoded_normals(rendered: np.ndarray) -> np.ndarray:
 NORMAL_VIEWS = [(45.0, 120.0), (70.0, 20.0), (80.0, 250.0)]
 
 
+@pytest.mark.parametrize("wall_normals", ["bilinear", "texel"])
 @pytest.mark.parametrize(("theta", "phi"), NORMAL_VIEWS, ids=_view_ids(NORMAL_VIEWS))
-def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi):
-    """Walls are shaded from the stored gradient: within 5 degrees of the real walls on average,
-    and top faces exactly the polygon's normal."""
+def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi, wall_normals):
+    """Walls are shaded from the stored gradient, read again at the hit or taken from the texel
+    the march met the wall in: within 5 degrees of the real walls on average either way, and top
+    faces exactly the polygon's normal."""
     asset_path, solid, footprint, normal = scene_setup
     camera = _camera(theta, phi, normal)
-    rendered = extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera, debug="normals")
+    rendered = extrutool.preview(
+        asset_path, size=IMAGE_SIZE, camera=camera, debug="normals", wall_normals=wall_normals
+    )
     truth = visible_normals(solid, camera, IMAGE_SIZE)
     both = (rendered[..., 3] > 0) & np.isfinite(truth[..., 0]) & coverage(footprint, camera, IMAGE_SIZE)
     ours = _decoded_normals(rendered)

@@ -35,7 +35,7 @@ from ..fileio import atomic_output, write_bytes_atomic
 from ..gltf_io import load_scene
 from ..images import write_image
 from ..preview import contact_sheet, default_light
-from ..render import TECHNIQUES
+from ..render import TECHNIQUES, WALL_NORMALS
 from ..render.context import renderer_name
 from ..render.renderer import RenderSettings, SceneRenderer
 from . import scenes
@@ -166,11 +166,14 @@ class Knob:
     mean_iterations: float
     iou: float | None  # against the analytic shape (a fine raster of it); None where not comparable
     note: str = ""
+    normal_error_deg: float | None = None  # mean wall-normal angle, where the walls are texel faces
 
 
 def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None = None) -> list[Knob]:
     """The bake and render knobs that trade accuracy for time, on one scene (extrusion mapping,
-    30 steps): map resolution, map precision, distance method, outward extrusion, shadows."""
+    30 steps): map resolution, map precision, distance method, outward extrusion, shadows; and
+    where wall normals come from, on the text map (whose walls are texel faces, so the exact cast
+    gives their true normals)."""
     screen, angle, rounds = ((512, 384), 45.0, 3) if quick else ((1024, 768), 60.0, 7)
     camera = _camera(angle)
     quad = builtin.quad(2.0, 2.0)
@@ -206,18 +209,44 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
         for shadows in (False, True):
             label = "on" if shadows else "off"
             variants.append(("self-shadowing (512²)", label, scene_of(base), {"shadows": shadows}, ""))
+        text = bake(scenes.text_mask(512))
+        text_truth = cast(text.shape, frame, camera, screen)
+        for wall_normals in WALL_NORMALS:
+            note = "text 512²; IoU and wall-normal error against its exact cast (its walls are texel faces)"
+            variants.append(("wall normals", wall_normals, scene_of(text), {"wall_normals": wall_normals}, note))
+        groups: dict[str, list[tuple[str, object, dict, str]]] = {}
         for knob, setting, scene, changes, note in variants:
-            with SceneRenderer(scene) as renderer:
-                chosen = replace(settings, **changes)
-                stats = renderer.render(replace(chosen, stats=True))
-                times = [renderer.render(chosen).frame_ms for _ in range(rounds + 1)][1:]
-            covered = stats.image[..., 3] == 255
-            union = np.count_nonzero(covered | reference.hit)
-            iou = None if note else (np.count_nonzero(covered & reference.hit) / union if union else 1.0)
-            knobs.append(
-                Knob(knob, setting, statistics.median(times), float(stats.iterations[covered].mean()), iou, note)
-            )
-            log(f"bench render: knob {knob} = {setting}: {knobs[-1].frame_ms:.2f} ms")
+            groups.setdefault(knob, []).append((setting, scene, changes, note))
+        order = random.Random(20061214)
+        for knob, members in groups.items():
+            # A knob's settings side by side: each its own scene, all open at once, timed round-robin.
+            renderers = [SceneRenderer(scene) for _, scene, _, _ in members]
+            try:
+                chosen = [replace(settings, **changes) for _, _, changes, _ in members]
+                accuracy = []
+                for renderer, frame_settings, (_, _, _, note) in zip(renderers, chosen, members, strict=True):
+                    stats = renderer.render(replace(frame_settings, stats=True))  # also the warm-up
+                    covered = stats.image[..., 3] == 255
+                    iterations = float(stats.iterations[covered].mean())
+                    if knob == "wall normals":
+                        iou, _, _, normal_error = _measure(renderer, frame_settings, text_truth, "extrusion", True)
+                    else:
+                        union = np.count_nonzero(covered | reference.hit)
+                        iou = None if note else (np.count_nonzero(covered & reference.hit) / union if union else 1.0)
+                        normal_error = None
+                    accuracy.append((iterations, iou, normal_error))
+                times: list[list[float]] = [[] for _ in members]
+                for _ in range(rounds):
+                    for i in order.sample(range(len(members)), len(members)):
+                        times[i].append(renderers[i].render(chosen[i]).frame_ms)
+            finally:
+                for renderer in renderers:
+                    renderer.release()
+            for (setting, _, _, note), taken, (iterations, iou, normal_error) in zip(
+                members, times, accuracy, strict=True
+            ):
+                knobs.append(Knob(knob, setting, statistics.median(taken), iterations, iou, note, normal_error))
+                log(f"bench render: knob {knob} = {setting}: {knobs[-1].frame_ms:.2f} ms")
     return knobs
 
 
@@ -438,16 +467,20 @@ def _knob_report(knobs: list[Knob]) -> str:
         "",
         "## The bake and render knobs (extrusion mapping, 30 steps, shapes map)",
         "",
-        "Each knob on its own against its default, timed one after the other (not round-robin); accuracy is",
+        "Each knob on its own against its default, its settings timed round-robin (medians); accuracy is",
         "coverage IoU against the analytic shapes (a 4096² raster of their polygons, 1024² with --quick, cast",
-        "exactly), so map resolution and precision count too.",
+        "exactly), so map resolution and precision count too. Wall normals are compared on the text map, whose",
+        "walls are texel faces: there the exact cast gives the true normals.",
         "",
-        "| knob | setting | ms | iterations | IoU vs analytic | |",
-        "| --- | --- | ---: | ---: | ---: | --- |",
+        "| knob | setting | ms | iterations | IoU | wall normal error (deg) | |",
+        "| --- | --- | ---: | ---: | ---: | ---: | --- |",
     ]
     for k in knobs:
         iou = "–" if k.iou is None else f"{k.iou:.4f}"
-        lines.append(f"| {k.knob} | {k.setting} | {k.frame_ms:.2f} | {k.mean_iterations:.2f} | {iou} | {k.note} |")
+        normals = "–" if k.normal_error_deg is None else f"{k.normal_error_deg:.2f}"
+        lines.append(
+            f"| {k.knob} | {k.setting} | {k.frame_ms:.2f} | {k.mean_iterations:.2f} | {iou} | {normals} | {k.note} |"
+        )
     lines.append("")
     return "\n".join(lines)
 

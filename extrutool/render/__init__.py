@@ -17,3 +17,9 @@ MAX_REFINE_STEPS = 16
 #: Marching techniques (``preview --technique``) and their shader codes: the paper's extrusion
 #: mapping and the height-field methods it compares itself with.
 TECHNIQUES = {"extrusion": 0, "relief": 1, "pom": 2, "cone": 3, "relaxed-cone": 4}
+
+#: Where wall normals come from (``preview --wall-normals``): ``bilinear`` reads the stored
+#: gradient again, filtered, at the hit (smooth along curved walls); ``texel`` takes it from the
+#: texel the march met the wall in, which it has just read (the paper's section 4.2, one read
+#: fewer per pixel, shading constant across each texel's stretch of wall).
+WALL_NORMALS = ("bilinear", "texel")

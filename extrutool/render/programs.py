@@ -17,7 +17,7 @@ from importlib import resources
 import moderngl
 
 from ..material import MAX_STEPS_LIMIT
-from . import DEBUG_VIEWS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES
+from . import DEBUG_VIEWS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 _MAX_INCLUDE_DEPTH = 8
@@ -39,6 +39,7 @@ class RenderFeatures:
     double_sided: bool = False  # back faces drawn too, each with its own extrusion into the surface
     technique: str = "extrusion"  # one of TECHNIQUES: the paper's march, or a height-field method
     lights: int = 1  # directional lights shaded (a loop bound the compiler unrolls; 0 in debug views)
+    wall_normals: str = "bilinear"  # one of WALL_NORMALS: the gradient read again, or the march's texel's
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
@@ -57,6 +58,11 @@ class RenderFeatures:
             return replace(self, lights=0).canonical()
         if self.technique not in TECHNIQUES:
             raise ValueError(f"unknown technique {self.technique!r}; choose one of {', '.join(TECHNIQUES)}")
+        if self.wall_normals not in WALL_NORMALS:
+            raise ValueError(f"unknown wall normals {self.wall_normals!r}; choose one of {', '.join(WALL_NORMALS)}")
+        if self.debug_view not in (None, "normals") and self.wall_normals != "bilinear":
+            # Only the shading and the normals view show a wall normal.
+            return replace(self, wall_normals="bilinear").canonical()
         if not self.extrusion:
             return replace(
                 self,
@@ -67,12 +73,14 @@ class RenderFeatures:
                 refine=0,
                 non_square=False,
                 technique="extrusion",
+                wall_normals="bilinear",
             )
         key = self
         if key.technique != "extrusion":
             # The height-field methods draw the shape's plain outline and shadow nothing: outward
             # extrusion, its refinement, self-shadowing and per-copy limits are extrusion mapping's.
-            key = replace(key, outward=False, refine=0, shadows=False, tiled=False)
+            # Their normals are read at the hit, as a normal map is.
+            key = replace(key, outward=False, refine=0, shadows=False, tiled=False, wall_normals="bilinear")
         # A debug view draws no lighting, so a shadow march would be wasted work; the iterations
         # view counts the march alone, so refining its hits would change nothing it shows.
         if key.debug_view is not None:
@@ -84,6 +92,10 @@ class RenderFeatures:
         # outward level sets are crossed in quarter-texel steps and need it.
         if not key.outward:
             key = replace(key, refine=0)
+        # The outward march reads the distance alone, from four texels around the level set: no
+        # texel of its holds the hit's gradient, so its walls read it again in any case.
+        if key.outward:
+            key = replace(key, wall_normals="bilinear")
         return key
 
     def defines(self) -> dict[str, str]:
@@ -98,6 +110,7 @@ class RenderFeatures:
             "FEATURE_SHADOWS": key.shadows,
             "FEATURE_NON_SQUARE": key.non_square,
             "FEATURE_DOUBLE_SIDED": key.double_sided,
+            "FEATURE_TEXEL_NORMALS": key.wall_normals == "texel",
         }
         defines = {name: "1" for name, on in flags.items() if on}
         defines["LIGHT_COUNT"] = str(key.lights)

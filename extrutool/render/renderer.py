@@ -40,6 +40,7 @@ class RenderSettings:
     shadows: bool = False  # walls shadowed by the extrusion itself
     refine_steps: int = DEFAULT_REFINE_STEPS  # bisection steps on each hit; 0 compiles refinement out
     technique: str = "extrusion"  # one of TECHNIQUES
+    wall_normals: str = "bilinear"  # one of WALL_NORMALS
 
 
 @dataclass(frozen=True)
@@ -71,6 +72,7 @@ def features_for(
             refine=settings.refine_steps,
             technique=settings.technique,
             lights=len(settings.light_directions),
+            wall_normals=settings.wall_normals,
         )
     )
     frame = replace(frame, double_sided=primitive.double_sided)
