@@ -267,16 +267,9 @@ def preview(
     or ``texel`` (taken from the texel the march met the wall in: one read fewer per pixel,
     shading constant across each texel's stretch of wall).
     """
-    options = {"size": size, "camera": camera, "eye": eye, "target": target, "up": up, "fov_deg": fov_deg}
-    effects = {
-        "light": light,
-        "debug": debug,
-        "shadows": shadows,
-        "refine_steps": refine_steps,
-        "technique": technique,
-        "wall_normals": wall_normals,
-    }
-    return _render(asset, **options, **effects).image
+    view = {"size": size, "camera": camera, "eye": eye, "target": target, "up": up, "fov_deg": fov_deg}
+    effects = {"light": light, "debug": debug, "shadows": shadows, "refine_steps": refine_steps}
+    return _render(asset, **view, **effects, technique=technique, wall_normals=wall_normals).image
 
 
 def preview_stats(asset: Scene | ExtrudedAsset | str | os.PathLike[str], **options: Any) -> PreviewStats:
