@@ -121,7 +121,7 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
 // accept_exhausted: whether a ray that runs out of steps next to a wall counts as a hit (view
 // rays: yes, the wall is there; shadow rays: no, an unfinished march proves no blocker).
 MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accept_exhausted) {
-    MarchHit hit = MarchHit(false, false, origin, origin, 0, vec2(0.5));
+    MarchHit hit = MarchHit(false, false, origin, origin, 0, vec2(0.5));  // gradient 0.5: none (zero)
     if (ray.z == 0.0) {
         return hit;  // along the surface: never enters the volume
     }
@@ -161,8 +161,8 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         bool inside = texel.a >= 0.5;
         d = texel.b * u_max_distance;
 #ifdef FEATURE_TEXEL_NORMALS
-        // The wall's normal, if this is where the ray meets it (or, out of steps, where it stops
-        // next to it): the texel holds it already, so no second read at the hit.
+        // The wall's normal, if this is where the ray meets it (or, out of steps, the last texel
+        // sampled, one step short of the wall): the texel holds it already, no second read.
         hit.gradient = texel.rg;
 #endif
 #endif

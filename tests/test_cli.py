@@ -185,6 +185,22 @@ def test_preview_stats_and_debug_from_the_command_line(files, tmp_path, capfd, g
     assert _run(["preview", str(files / "quad.glb"), "-o", str(debug), "--debug", "wireframe"], capfd)[0] == 2
 
 
+def test_wall_normals_from_the_command_line(files, tmp_path, capfd, gl):
+    """--wall-normals reaches the renderer, for one view and for several: the walls' normals
+    change, the coverage does not."""
+    shown = {}
+    for source in ("bilinear", "texel"):
+        for views in ([], ["--orbit", "2"]):
+            out = tmp_path / f"{source}{len(views)}.png"
+            argv = ["preview", str(files / "quad.glb"), "-o", str(out), "--debug", "normals", "--wall-normals", source]
+            assert _run([*argv, "--size", "96x96", *views], capfd)[0] == 0
+        names = (f"{source}0.png", f"{source}2-orbit-000.png")
+        shown[source] = [read_image(tmp_path / name).pixels for name in names]
+    for bilinear, texel in zip(shown["bilinear"], shown["texel"], strict=True):
+        assert np.array_equal(bilinear[..., 3], texel[..., 3])
+        assert np.count_nonzero(np.abs(bilinear - texel).max(axis=-1) > 8 / 255) > 20
+
+
 def test_orbit_and_named_cameras_from_the_command_line(files, tmp_path, capfd, gl):
     import json
 
@@ -269,8 +285,9 @@ def test_bench_render_quick_writes_its_report(tmp_path, capfd, gl):
     assert ("self-shadowing (512²)", "on") in knobs
     walls = {knob["setting"]: knob for knob in raw["knobs"] if knob["knob"] == "wall normals"}
     assert set(walls) == {"bilinear", "texel"}
-    assert all(0.0 < knob["normal_error_deg"] < 90.0 and knob["iou"] > 0.9 for knob in walls.values())
+    assert all(0.0 < knob["normal_error_deg"] < 15.0 and knob["iou"] > 0.99 for knob in walls.values())
     assert walls["bilinear"]["iou"] == walls["texel"]["iou"]  # the same march: only the normals differ
+    assert walls["bilinear"]["normal_error_deg"] != walls["texel"]["normal_error_deg"]
     assert "## The bake and render knobs" in report
     assert (tmp_path / "docs" / "bench-render.png").stat().st_size > 1000
     assert "bench render [" in err

@@ -117,9 +117,7 @@ def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi, wall_normals
     faces exactly the polygon's normal."""
     asset_path, solid, footprint, normal = scene_setup
     camera = _camera(theta, phi, normal)
-    rendered = extrutool.preview(
-        asset_path, size=IMAGE_SIZE, camera=camera, debug="normals", wall_normals=wall_normals
-    )
+    rendered = extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera, debug="normals", wall_normals=wall_normals)
     truth = visible_normals(solid, camera, IMAGE_SIZE)
     both = (rendered[..., 3] > 0) & np.isfinite(truth[..., 0]) & coverage(footprint, camera, IMAGE_SIZE)
     ours = _decoded_normals(rendered)
@@ -134,6 +132,22 @@ def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi, wall_normals
     tops = both & ~truth_wall & ~our_wall
     top_error = np.degrees(np.arccos(np.clip(ours[tops] @ normal, -1.0, 1.0)))
     assert top_error.max() <= 1.0, "a top face is not the polygon's normal"
+
+
+def test_texel_wall_normals_change_the_walls_alone(gl, scene_setup):
+    """The two sources of wall normals march alike: the same pixels covered, the same top faces;
+    the walls' normals differ (so the option reaches the shader)."""
+    asset_path, _, _, normal = scene_setup
+    camera = _camera(70.0, 20.0, normal)
+    shown = {
+        source: extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera, debug="normals", wall_normals=source)
+        for source in ("bilinear", "texel")
+    }
+    assert np.array_equal(shown["bilinear"][..., 3], shown["texel"][..., 3])
+    walls = (shown["bilinear"][..., 3] > 0) & (np.abs(_decoded_normals(shown["bilinear"]) @ normal) < 0.5)
+    differ = np.abs(shown["bilinear"].astype(int) - shown["texel"]).max(axis=-1) > 2
+    assert differ[walls].mean() > 0.01  # measured 0.055 (a 2048² map: the texels are small)
+    assert not differ[(shown["bilinear"][..., 3] > 0) & ~walls].any()  # top faces: the polygon's normal
 
 
 def test_ignoring_the_world_per_uv_scale_fails_the_check(gl, scene_setup, monkeypatch):

@@ -22,6 +22,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -182,7 +183,7 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
     settings = RenderSettings(screen, camera, (default_light(camera),))
     variants: list[tuple[str, str, object, dict, str]] = []  # knob, setting, scene, settings changes, note
     sizes = (256, 512) if quick else (256, 512, 1024, 2048)
-    knobs = [] if knobs is None else knobs  # filled as measured: an interrupted run keeps them
+    knobs = [] if knobs is None else knobs  # filled knob by knob: an interrupted run keeps the finished ones
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
         folder = Path(scratch)
 
@@ -220,12 +221,12 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
         order = random.Random(20061214)
         for knob, members in groups.items():
             # A knob's settings side by side: each its own scene, all open at once, timed round-robin.
-            renderers = [SceneRenderer(scene) for _, scene, _, _ in members]
-            try:
+            with ExitStack() as opened:
+                renderers = [opened.enter_context(SceneRenderer(scene)) for _, scene, _, _ in members]
                 chosen = [replace(settings, **changes) for _, _, changes, _ in members]
                 accuracy = []
                 for renderer, frame_settings, (_, _, _, note) in zip(renderers, chosen, members, strict=True):
-                    stats = renderer.render(replace(frame_settings, stats=True))  # also the warm-up
+                    stats = renderer.render(replace(frame_settings, stats=True))
                     covered = stats.image[..., 3] == 255
                     iterations = float(stats.iterations[covered].mean())
                     if knob == "wall normals":
@@ -235,13 +236,12 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
                         iou = None if note else (np.count_nonzero(covered & reference.hit) / union if union else 1.0)
                         normal_error = None
                     accuracy.append((iterations, iou, normal_error))
+                for renderer, frame_settings in zip(renderers, chosen, strict=True):
+                    renderer.render(frame_settings)  # the timed program's first draw, not timed
                 times: list[list[float]] = [[] for _ in members]
                 for _ in range(rounds):
                     for i in order.sample(range(len(members)), len(members)):
                         times[i].append(renderers[i].render(chosen[i]).frame_ms)
-            finally:
-                for renderer in renderers:
-                    renderer.release()
             for (setting, _, _, note), taken, (iterations, iou, normal_error) in zip(
                 members, times, accuracy, strict=True
             ):
@@ -465,7 +465,7 @@ def _knob_report(knobs: list[Knob]) -> str:
         return ""
     lines = [
         "",
-        "## The bake and render knobs (extrusion mapping, 30 steps, shapes map)",
+        "## The bake and render knobs (extrusion mapping, 30 steps, shapes map; wall normals on the text map)",
         "",
         "Each knob on its own against its default, its settings timed round-robin (medians); accuracy is",
         "coverage IoU against the analytic shapes (a 4096² raster of their polygons, 1024² with --quick, cast",
