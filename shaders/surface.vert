@@ -10,8 +10,9 @@
 // face's real world-per-UV scale. Where a triangle's three vertex frames agree (a flat face
 // whose vertices are its own, as every hard-edged low-poly face's are) the interpolated rows are
 // exact; where they differ (smooth normals, UVs stretched unevenly, vertices shared across a
-// crease) the inverses blend, which approximates inverting the blended frames. Done per fragment, the inverse and its guard (with the
-// march's divisions, since hoisted) made llvmpipe's extruded frame 1.06-1.11x slower.
+// crease) the inverses blend, which approximates inverting the blended frames. Done per
+// fragment, the inverse and its guard (with the march's divisions, since hoisted) made
+// llvmpipe's extruded frame 1.06-1.11x slower.
 
 in vec3 in_position;
 in vec3 in_normal;
