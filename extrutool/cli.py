@@ -25,7 +25,7 @@ from .images import MAX_IMAGE_SIDE
 from .limits import DEFAULT_LIMITS, MIB, limits_in_effect
 from .material import DEFAULT_BASE_COLOR, DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from .preview import DEFAULT_SIZE
-from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
+from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, DEFAULT_WALL_NORMALS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -575,7 +575,7 @@ def build_parser() -> argparse.ArgumentParser:
     preview.add_argument(
         "--wall-normals",
         choices=WALL_NORMALS,
-        default="bilinear",
+        default=DEFAULT_WALL_NORMALS,
         help="where wall normals come from: the stored gradient read again, filtered, at the hit (bilinear, "
         "default: smooth along curved walls) or the texel the march met the wall in (texel: one read fewer per "
         "pixel, shading constant across each texel's stretch of wall)",

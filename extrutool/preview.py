@@ -22,7 +22,15 @@ from .camera import orbit as orbit_cameras
 from .errors import UsageError
 from .gltf_io import Scene, load_scene
 from .images import MAX_IMAGE_SIDE
-from .render import DEBUG_VIEWS, DEFAULT_REFINE_STEPS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
+from .render import (
+    DEBUG_VIEWS,
+    DEFAULT_REFINE_STEPS,
+    DEFAULT_WALL_NORMALS,
+    MAX_LIGHTS,
+    MAX_REFINE_STEPS,
+    TECHNIQUES,
+    WALL_NORMALS,
+)
 
 DEFAULT_SIZE = (512, 512)
 
@@ -103,7 +111,7 @@ def preview_views(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
-    wall_normals: str = "bilinear",
+    wall_normals: str = DEFAULT_WALL_NORMALS,
 ) -> dict[str, np.ndarray]:
     """Render several views of one asset (loaded once, one GL context): named ``cameras``, or an
     ``orbit`` of that many views round it. Returns the images by view name, in order."""
@@ -198,7 +206,7 @@ def _settings(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
-    wall_normals: str = "bilinear",
+    wall_normals: str = DEFAULT_WALL_NORMALS,
     stats: bool = False,
 ):
     """The checked frame settings for the preview options."""
@@ -217,7 +225,7 @@ def _settings(
         raise UsageError(f"self-shadowing is extrusion mapping's; {technique} draws without it")
     if wall_normals not in WALL_NORMALS:
         raise UsageError(f"unknown wall normals {wall_normals!r}; choose one of {', '.join(WALL_NORMALS)}")
-    if wall_normals != "bilinear" and technique != "extrusion":
+    if wall_normals != DEFAULT_WALL_NORMALS and technique != "extrusion":
         raise UsageError(
             f"wall normals from the march's texel are extrusion mapping's; {technique} reads them at the hit"
         )
@@ -249,7 +257,7 @@ def preview(
     shadows: bool = False,
     refine_steps: int = DEFAULT_REFINE_STEPS,
     technique: str = "extrusion",
-    wall_normals: str = "bilinear",
+    wall_normals: str = DEFAULT_WALL_NORMALS,
 ) -> np.ndarray:
     """Render ``asset`` (a .glb/.gltf path, a loaded scene or an asset from ``apply``).
 

@@ -23,3 +23,4 @@ TECHNIQUES = {"extrusion": 0, "relief": 1, "pom": 2, "cone": 3, "relaxed-cone": 
 #: texel the march met the wall in, which it has just read (the paper's section 4.2, one read
 #: fewer per pixel, shading constant across each texel's stretch of wall).
 WALL_NORMALS = ("bilinear", "texel")
+DEFAULT_WALL_NORMALS = "bilinear"

@@ -17,7 +17,7 @@ from importlib import resources
 import moderngl
 
 from ..material import MAX_STEPS_LIMIT
-from . import DEBUG_VIEWS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
+from . import DEBUG_VIEWS, DEFAULT_WALL_NORMALS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 
 _INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 _MAX_INCLUDE_DEPTH = 8
@@ -39,7 +39,7 @@ class RenderFeatures:
     double_sided: bool = False  # back faces drawn too, each with its own extrusion into the surface
     technique: str = "extrusion"  # one of TECHNIQUES: the paper's march, or a height-field method
     lights: int = 1  # directional lights shaded (a loop bound the compiler unrolls; 0 in debug views)
-    wall_normals: str = "bilinear"  # one of WALL_NORMALS: the gradient read again, or the march's texel's
+    wall_normals: str = DEFAULT_WALL_NORMALS  # one of WALL_NORMALS: the gradient read again, or the march's texel's
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
@@ -60,9 +60,9 @@ class RenderFeatures:
             raise ValueError(f"unknown technique {self.technique!r}; choose one of {', '.join(TECHNIQUES)}")
         if self.wall_normals not in WALL_NORMALS:
             raise ValueError(f"unknown wall normals {self.wall_normals!r}; choose one of {', '.join(WALL_NORMALS)}")
-        if self.debug_view not in (None, "normals") and self.wall_normals != "bilinear":
+        if self.debug_view not in (None, "normals") and self.wall_normals != DEFAULT_WALL_NORMALS:
             # Only the shading and the normals view show a wall normal.
-            return replace(self, wall_normals="bilinear").canonical()
+            return replace(self, wall_normals=DEFAULT_WALL_NORMALS).canonical()
         if not self.extrusion:
             return replace(
                 self,
@@ -73,14 +73,14 @@ class RenderFeatures:
                 refine=0,
                 non_square=False,
                 technique="extrusion",
-                wall_normals="bilinear",
+                wall_normals=DEFAULT_WALL_NORMALS,
             )
         key = self
         if key.technique != "extrusion":
             # The height-field methods draw the shape's plain outline and shadow nothing: outward
             # extrusion, its refinement, self-shadowing and per-copy limits are extrusion mapping's.
             # Their normals are read at the hit, as a normal map is.
-            key = replace(key, outward=False, refine=0, shadows=False, tiled=False, wall_normals="bilinear")
+            key = replace(key, outward=False, refine=0, shadows=False, tiled=False, wall_normals=DEFAULT_WALL_NORMALS)
         # A debug view draws no lighting, so a shadow march would be wasted work; the iterations
         # view counts the march alone, so refining its hits would change nothing it shows.
         if key.debug_view is not None:
@@ -95,7 +95,7 @@ class RenderFeatures:
         # The outward march reads the distance alone, from four texels around the level set: no
         # texel of its holds the hit's gradient, so its walls read it again in any case.
         if key.outward:
-            key = replace(key, wall_normals="bilinear")
+            key = replace(key, wall_normals=DEFAULT_WALL_NORMALS)
         return key
 
     def defines(self) -> dict[str, str]:

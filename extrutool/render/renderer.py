@@ -20,7 +20,7 @@ from ..extrusion_map import DISTANCE_SLACK
 from ..frames import uv_derivatives
 from ..gltf_io import Primitive, Scene
 from ..material import ExtrusionMaterial
-from . import DEFAULT_REFINE_STEPS, MAX_LIGHTS
+from . import DEFAULT_REFINE_STEPS, DEFAULT_WALL_NORMALS, MAX_LIGHTS
 from .context import RenderEnvironmentError, get_context, park_framebuffer
 from .programs import ProgramCache, RenderFeatures
 
@@ -40,7 +40,7 @@ class RenderSettings:
     shadows: bool = False  # walls shadowed by the extrusion itself
     refine_steps: int = DEFAULT_REFINE_STEPS  # bisection steps on each hit; 0 compiles refinement out
     technique: str = "extrusion"  # one of TECHNIQUES
-    wall_normals: str = "bilinear"  # one of WALL_NORMALS
+    wall_normals: str = DEFAULT_WALL_NORMALS  # one of WALL_NORMALS
 
 
 @dataclass(frozen=True)
