@@ -12,6 +12,32 @@ from __future__ import annotations
 import numpy as np
 
 
+def split_at_mirror_seams(uvs: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the source vertex of each output vertex, the faces re-indexed): every vertex shared by
+    faces whose UVs run opposite ways, as the seam vertices of a mirrored (symmetric) model are,
+    is split in two, one per side.
+
+    Averaged across such a seam, dP/du from one side cancels the other's (exactly, for a
+    symmetric seam), and the frames there would be degenerate or wildly wrong; split, each side
+    keeps its own. Faces with degenerate UVs keep their vertices. Vertices no seam touches come
+    first, in their order, so a mesh without mirror seams is returned unchanged.
+    """
+    t = uvs[indices].astype(np.float64)
+    duv1, duv2 = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    side = np.sign(duv1[:, 0] * duv2[:, 1] - duv2[:, 0] * duv1[:, 1])
+    count = len(uvs)
+    on_side = np.zeros((2, count), bool)
+    on_side[0, indices[side > 0].ravel()] = True
+    on_side[1, indices[side < 0].ravel()] = True
+    seam = np.flatnonzero(on_side[0] & on_side[1])
+    copy_of = np.full(count, -1)
+    copy_of[seam] = count + np.arange(len(seam))
+    faces = indices.copy()
+    mirrored = (side < 0)[:, None] & (copy_of[indices] >= 0)
+    faces[mirrored] = copy_of[indices[mirrored]]
+    return np.concatenate([np.arange(count), seam]), faces
+
+
 def uv_derivatives(positions: np.ndarray, uvs: np.ndarray, indices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """dP/du and dP/dv per vertex (N x 3 each, float32), area-weighted over adjacent faces.
 

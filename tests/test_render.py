@@ -132,6 +132,55 @@ def test_mirrored_uvs_give_the_mirror_image(gl, tmp_path, sheet, uvs):
     assert iou(rendered[..., 3] > 0, unmirrored) < 0.9
 
 
+def _mirror_seam_strip(right_width: float) -> SurfaceMesh:
+    """Two quads side by side sharing the seam's two vertices, the right one's UVs mirrored (u
+    runs back from 1 to 0), as a symmetric model's halves share their seam."""
+    positions = np.array(
+        [(-1, 0.5, 0), (0, 0.5, 0), (0, -0.5, 0), (-1, -0.5, 0), (right_width, 0.5, 0), (right_width, -0.5, 0)], float
+    )
+    uvs = np.array([(0, 0), (1, 0), (1, 1), (0, 1), (0, 0), (0, 1)], float)
+    indices = np.array([(0, 3, 2), (0, 2, 1), (1, 2, 5), (1, 5, 4)])
+    return surface_mesh(positions, indices, uvs, np.tile((0.0, 0.0, 1.0), (6, 1)), "seam")
+
+
+def test_only_mirror_seams_split_vertices():
+    from extrutool.frames import split_at_mirror_seams
+
+    for mesh in (builtin.quad(), builtin.box(), _quad_with_uvs([(1.0, 0.0), (0.0, 0.0), (0.0, 1.0), (1.0, 1.0)])):
+        source, faces = split_at_mirror_seams(mesh.uvs, mesh.indices)
+        assert np.array_equal(source, np.arange(len(mesh.uvs))) and np.array_equal(faces, mesh.indices)
+    seam = _mirror_seam_strip(0.6)
+    source, faces = split_at_mirror_seams(seam.uvs, seam.indices)
+    assert list(source) == [0, 1, 2, 3, 4, 5, 1, 2]  # the seam's two vertices, once more
+    assert not set(faces[:2].ravel()) & set(faces[2:].ravel())  # the halves share no vertex now
+    assert np.array_equal(seam.uvs[source][faces], seam.uvs[seam.indices])  # every corner where it was
+
+
+@pytest.mark.parametrize("right_width", [1.0, 0.6])
+def test_a_mirror_seam_with_shared_vertices(gl, tmp_path, sheet, monkeypatch, right_width):
+    """Each half against its own real solid: the seam's shared vertices are split per side (a
+    symmetric seam's averaged dP/du is zero; an asymmetric one's is far too short), and the
+    same check fails when they are not."""
+    from extrutool.render import renderer
+
+    mesh = _mirror_seam_strip(right_width)
+    path = tmp_path / "seam.glb"
+    extrutool.save_asset(extrutool.apply(mesh, sheet, depth=DEPTH), path)
+    polygons = texel_polygons(sheet.shape)
+    camera = _camera(50.0, 250.0, distance=3.0)
+    truth = np.zeros(SIZE[::-1], bool)
+    for half in (mesh.indices[:2], mesh.indices[2:]):
+        frame = uv_frame(mesh.positions[half[0]], mesh.uvs[half[0]], DEPTH)
+        solid = coverage(mesh_triangles(extruded_solid(polygons, frame)), camera, SIZE)
+        truth |= solid & coverage(mesh.positions[half].reshape(-1, 3), camera, SIZE)
+    rendered = extrutool.preview(path, size=SIZE, camera=camera)
+    _assert_sane(rendered, coverage(mesh.positions[mesh.indices].reshape(-1, 3), camera, SIZE))
+    assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET
+    monkeypatch.setattr(renderer, "split_at_mirror_seams", lambda uvs, indices: (np.arange(len(uvs)), indices))
+    shared = extrutool.preview(path, size=SIZE, camera=camera)
+    assert iou(shared[..., 3] > 0, truth) < 0.95  # the check can tell
+
+
 def test_non_square_map_four_to_one(gl, tmp_path, sheet):
     """A 1024 x 256 map on a 2 m x 1 m quad: texels 2 mm by 4 mm, the elliptical case."""
     emap = extrutool.bake(builtin.rasterize(builtin.shape_sheet(), 1024, 256))

@@ -17,7 +17,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..extrusion_map import DISTANCE_SLACK
-from ..frames import uv_derivatives
+from ..frames import split_at_mirror_seams, uv_derivatives
 from ..gltf_io import Primitive, Scene
 from ..material import ExtrusionMaterial
 from . import DEFAULT_REFINE_STEPS, DEFAULT_WALL_NORMALS, MAX_LIGHTS
@@ -107,10 +107,15 @@ def program_cache(ctx: moderngl.Context) -> ProgramCache:
     return _caches[key]
 
 
-def _vertex_data(primitive: Primitive) -> bytes:
+def _vertex_data(primitive: Primitive) -> tuple[bytes, bytes]:
+    """The vertex and index buffers' bytes, with vertices split at mirror seams so that each
+    side's frames are its own (``frames.split_at_mirror_seams``)."""
     mesh = primitive.mesh
-    dpdu, dpdv = uv_derivatives(mesh.positions, mesh.uvs, mesh.indices)
-    return np.hstack([mesh.positions, mesh.normals, mesh.uvs, dpdu, dpdv]).astype(np.float32).tobytes()
+    source, indices = split_at_mirror_seams(mesh.uvs, mesh.indices)
+    positions, uvs = mesh.positions[source], mesh.uvs[source]
+    dpdu, dpdv = uv_derivatives(positions, uvs, indices)
+    vertices = np.hstack([positions, mesh.normals[source], uvs, dpdu, dpdv]).astype(np.float32)
+    return vertices.tobytes(), np.ascontiguousarray(indices, np.uint32).tobytes()
 
 
 def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
@@ -178,8 +183,9 @@ class SceneRenderer:
 
     def _upload(self, primitive: Primitive) -> _Uploaded:
         ctx = self.ctx
-        vbo = ctx.buffer(_vertex_data(primitive))
-        ibo = ctx.buffer(np.ascontiguousarray(primitive.mesh.indices, np.uint32).tobytes())
+        vertices, indices = _vertex_data(primitive)
+        vbo = ctx.buffer(vertices)
+        ibo = ctx.buffer(indices)
         try:
             return self._upload_map(primitive, vbo, ibo)
         except BaseException:
