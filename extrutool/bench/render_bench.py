@@ -226,12 +226,14 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
                 chosen = [replace(settings, **changes) for _, _, changes, _ in members]
                 accuracy = []
                 for renderer, frame_settings, (_, _, _, note) in zip(renderers, chosen, members, strict=True):
-                    stats = renderer.render(replace(frame_settings, stats=True))
-                    covered = stats.image[..., 3] == 255
-                    iterations = float(stats.iterations[covered].mean())
                     if knob == "wall normals":
-                        iou, _, _, normal_error = _measure(renderer, frame_settings, text_truth, "extrusion", True)
+                        iou, _, iterations, normal_error = _measure(
+                            renderer, frame_settings, text_truth, "extrusion", True
+                        )
                     else:
+                        stats = renderer.render(replace(frame_settings, stats=True))
+                        covered = stats.image[..., 3] == 255
+                        iterations = float(stats.iterations[covered].mean())
                         union = np.count_nonzero(covered | reference.hit)
                         iou = None if note else (np.count_nonzero(covered & reference.hit) / union if union else 1.0)
                         normal_error = None
