@@ -399,6 +399,7 @@ def _report(rows: list[Row], plan: dict, quick: bool, seconds: float, interrupte
         "",
         *_targets(rows, quick, seconds, interrupted),
         "",
+        *_misses(_equal_accuracy(rows)[0]),
         "## The paper's Table 2, as frame-time ratios to relief mapping (30 steps)",
         "",
         "| technique | paper 800x600 512² | paper 800x600 1024² | paper 1024x768 512² | paper 1024x768 1024² "
@@ -501,6 +502,106 @@ def _find(rows: list[Row], like: Row, technique: str, steps: int | None = None) 
     return None
 
 
+@dataclass(frozen=True)
+class Comparison:
+    """One scene's equal-accuracy comparison: extrusion mapping and another technique, each at
+    its fastest frame reaching IOU_EQUAL."""
+
+    ours: Row
+    theirs: Row
+    # Extrusion mapping's fastest frame in the scene at any budget, whatever its accuracy: fewer
+    # steps never made its frame cheaper than this, so where even this is over a third of theirs,
+    # no step budget can give 3x; what costs is the per-pixel work around the march's steps.
+    cheapest_ours: Row
+    one_read_ms: float | None  # the scene's one-read frame, pooled over its step budgets
+
+    @property
+    def ratio(self) -> float:
+        return self.theirs.frame_ms / self.ours.frame_ms
+
+    @property
+    def budget_can_reach_3x(self) -> bool:
+        return self.theirs.frame_ms >= 3.0 * self.cheapest_ours.frame_ms
+
+
+def _equal_accuracy(rows: list[Row]) -> tuple[list[Comparison], int, int]:
+    """The equal-accuracy comparisons; how many the other method never reaches IOU_EQUAL in (not
+    compared); how many scenes extrusion mapping itself does not (skipped)."""
+    comparisons, never, skipped = [], 0, 0
+    for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
+        scene = [r for r in rows if (r.screen, r.map_size, r.shape, r.angle) == key]
+        # The one-read frame does the same work whatever the step budget, so its medians from every
+        # budget's round-robin are pooled: one bound per scene, less at the mercy of noise.
+        timed = [r.one_read_ms for r in scene if r.one_read_ms]
+        one_read = statistics.median(timed) if timed else None
+        fastest = {
+            technique: min(
+                (r for r in scene if r.technique == technique and r.iou >= IOU_EQUAL),
+                key=lambda r: r.frame_ms,
+                default=None,
+            )
+            for technique in TECHNIQUES
+        }
+        ours = fastest["extrusion"]
+        if ours is None:
+            skipped += 1
+            continue
+        cheapest = min((r for r in scene if r.technique == "extrusion"), key=lambda r: r.frame_ms)
+        for technique in ("relief", "pom", "cone", "relaxed-cone"):
+            theirs = fastest[technique]
+            if theirs is None:
+                never += 1
+            else:
+                comparisons.append(Comparison(ours, theirs, cheapest, one_read))
+    return comparisons, never, skipped
+
+
+def _misses(comparisons: list[Comparison]) -> list[str]:
+    """Where 3x at equal accuracy is missed, and what stands in its way, one row each."""
+    missed = [c for c in comparisons if c.ratio < 3.0]
+    if not missed:
+        return []
+    by_budget = [c for c in missed if c.budget_can_reach_3x]
+    lines = [
+        "### Where 3x at equal accuracy is missed",
+        "",
+        f"{len(missed)} comparisons. In {len(missed) - len(by_budget)} of them even extrusion mapping's fastest "
+        "frame in the scene, at any step budget and whatever its accuracy, is over a third of the other method's "
+        "frame: no step budget can give 3x there. What costs is the per-pixel work that does not shrink with "
+        "the budget (the view ray set up, the first step's arithmetic, the wall normal's filtered read), which "
+        "llvmpipe runs for every pixel of a block, since it executes both sides of every branch. "
+        + (
+            f"In {len(by_budget)} it is the steps: there extrusion mapping's cheaper budgets are under a third of "
+            "the other's frame but fall short of the accuracy (grazing rays that pass near walls cross them texel "
+            "by texel), so a march that converged in fewer steps could meet 3x."
+            if by_budget
+            else "None is decided by the steps."
+        ),
+        "",
+        "| screen | map | angle | other (steps) | other ms | extrusion steps | extrusion ms | ratio "
+        "| extrusion's fastest ms (steps, IoU) | other / fastest | one read ms | 3x leaves (one-read frames) |",
+        "| --- | --- | ---: | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for c in missed:
+        fastest = c.cheapest_ours
+        one_read = "–" if c.one_read_ms is None else f"{c.one_read_ms:.2f}"
+        leaves = "–" if c.one_read_ms is None else f"{c.theirs.frame_ms / 3.0 / c.one_read_ms:.2f}"
+        lines.append(
+            f"| {c.ours.screen} | {c.ours.shape} {c.ours.map_size}² | {c.ours.angle:g} | "
+            f"{c.theirs.technique} ({c.theirs.steps}) | {c.theirs.frame_ms:.2f} | {c.ours.steps} | "
+            f"{c.ours.frame_ms:.2f} | {c.ratio:.2f}x | {fastest.frame_ms:.2f} ({fastest.steps}, {fastest.iou:.4f}) | "
+            f"{c.theirs.frame_ms / fastest.frame_ms:.2f}x | {one_read} | {leaves} |"
+        )
+    lines += [
+        "",
+        "The last column is the other method's frame over 3, in one-read frames (the plane drawn and lit and the",
+        "map read once per pixel): the whole frame an extrusion march would have to fit in for 3x, where reading",
+        "the map once already takes 1.",
+        "",
+    ]
+    return lines
+
+
 def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = False) -> list[str]:
     lines = []
     at_30 = [r for r in rows if r.technique == "extrusion" and r.steps == 30]
@@ -514,45 +615,20 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             f"**{'met' if worst >= 1.5 else 'missed'}**, {worst:.2f}x to {max(speedups):.2f}x "
             f"over {len(speedups)} scenes ({paper_config[0].screen}, {paper_config[0].map_size}²)."
         )
-    equal, never, skipped = [], 0, 0
+    comparisons, never, skipped = _equal_accuracy(rows)
+    equal = [c.ratio for c in comparisons]
     ceilings, reachable, march_ratios = [], [], []
-    # The one-read frame does the same work whatever the step budget, so its medians from every
-    # budget's round-robin are pooled per scene: one bound per scene, less at the mercy of noise.
-    one_read: dict[tuple, float] = {}
-    for key in {(r.screen, r.map_size, r.shape, r.angle) for r in rows}:
-        timed = [r.one_read_ms for r in rows if (r.screen, r.map_size, r.shape, r.angle) == key and r.one_read_ms]
-        if timed:
-            one_read[key] = statistics.median(timed)
-    for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
-        fastest: dict[str, Row | None] = {}
-        for technique in TECHNIQUES:
-            good = [
-                r
-                for r in rows
-                if (r.screen, r.map_size, r.shape, r.angle) == key and r.technique == technique and r.iou >= IOU_EQUAL
-            ]
-            fastest[technique] = min(good, key=lambda r: r.frame_ms, default=None)
-        ours = fastest["extrusion"]
-        if ours is None:
-            skipped += 1  # extrusion mapping itself does not reach it within the budgets here
-            continue
-        for technique in ("relief", "pom", "cone", "relaxed-cone"):
-            theirs = fastest[technique]
-            if theirs is None:
-                never += 1
-                continue
-            ratio = theirs.frame_ms / ours.frame_ms
-            equal.append(ratio)
-            if key in one_read:
-                # No technique's frame is shorter than the one-read frame.
-                ceilings.append(theirs.frame_ms / one_read[key])
-                if ceilings[-1] >= 3.0:
-                    reachable.append(ratio)
-            if theirs.floor_ms and ours.floor_ms:
-                own_march = ours.frame_ms - ours.floor_ms
-                # A difference of two medians: below a tenth of the floor it is mostly noise.
-                if own_march > 0.1 * ours.floor_ms:
-                    march_ratios.append((theirs.frame_ms - theirs.floor_ms) / own_march)
+    for c in comparisons:
+        if c.one_read_ms:
+            # No technique's frame is shorter than the one-read frame.
+            ceilings.append(c.theirs.frame_ms / c.one_read_ms)
+            if ceilings[-1] >= 3.0:
+                reachable.append(c.ratio)
+        if c.theirs.floor_ms and c.ours.floor_ms:
+            own_march = c.ours.frame_ms - c.ours.floor_ms
+            # A difference of two medians: below a tenth of the floor it is mostly noise.
+            if own_march > 0.1 * c.ours.floor_ms:
+                march_ratios.append((c.theirs.frame_ms - c.theirs.floor_ms) / own_march)
     if equal or never:
         verdict = "met" if equal and min(equal) >= 3.0 else ("missed" if equal else "not measurable")
         spread = f"{min(equal):.2f}x to {max(equal):.2f}x (median {statistics.median(equal):.2f}x)" if equal else "–"
