@@ -378,6 +378,7 @@ def _plot(rows: list[Row], path: Path) -> None:
 
 def _report(rows: list[Row], plan: dict, quick: bool, seconds: float, interrupted: bool, grid: bool) -> str:
     command = "extrutool bench render" + (" --quick" if quick else "")
+    comparisons = _equal_accuracy(rows)
     lines = [
         "# Render benchmark: what accuracy costs in time",
         "",
@@ -397,9 +398,9 @@ def _report(rows: list[Row], plan: dict, quick: bool, seconds: float, interrupte
         "",
         "## Targets",
         "",
-        *_targets(rows, quick, seconds, interrupted),
+        *_targets(rows, comparisons, quick, seconds, interrupted),
         "",
-        *_misses(_equal_accuracy(rows)[0]),
+        *_misses(comparisons[0]),
         "## The paper's Table 2, as frame-time ratios to relief mapping (30 steps)",
         "",
         "| technique | paper 800x600 512² | paper 800x600 1024² | paper 1024x768 512² | paper 1024x768 1024² "
@@ -502,6 +503,14 @@ def _find(rows: list[Row], like: Row, technique: str, steps: int | None = None) 
     return None
 
 
+def _scenes(rows: list[Row]) -> list[list[Row]]:
+    """The rows grouped by scene (screen, map, angle), in a fixed order."""
+    grouped: dict[tuple, list[Row]] = {}
+    for r in rows:
+        grouped.setdefault((r.screen, r.map_size, r.shape, r.angle), []).append(r)
+    return [grouped[key] for key in sorted(grouped)]
+
+
 @dataclass(frozen=True)
 class Comparison:
     """One scene's equal-accuracy comparison: extrusion mapping and another technique, each at
@@ -509,9 +518,9 @@ class Comparison:
 
     ours: Row
     theirs: Row
-    # Extrusion mapping's fastest frame in the scene at any budget, whatever its accuracy: fewer
-    # steps never made its frame cheaper than this, so where even this is over a third of theirs,
-    # no step budget can give 3x; what costs is the per-pixel work around the march's steps.
+    # Extrusion mapping's fastest frame in the scene at any budget, whatever its accuracy: each
+    # budget measured, the accurate ones too, cost at least this, so where even this is over a
+    # third of theirs, none of them gives 3x (the budget is not what costs there).
     cheapest_ours: Row
     one_read_ms: float | None  # the scene's one-read frame, pooled over its step budgets
 
@@ -520,21 +529,22 @@ class Comparison:
         return self.theirs.frame_ms / self.ours.frame_ms
 
     @property
-    def budget_can_reach_3x(self) -> bool:
+    def fastest_under_a_third(self) -> bool:
+        """Whether extrusion mapping's fastest frame, at any budget, is under a third of theirs."""
         return self.theirs.frame_ms >= 3.0 * self.cheapest_ours.frame_ms
 
 
 def _equal_accuracy(rows: list[Row]) -> tuple[list[Comparison], int, int]:
     """The equal-accuracy comparisons; how many the other method never reaches IOU_EQUAL in (not
     compared); how many scenes extrusion mapping itself does not (skipped)."""
-    comparisons, never, skipped = [], 0, 0
-    for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
-        scene = [r for r in rows if (r.screen, r.map_size, r.shape, r.angle) == key]
+    comparisons: list[Comparison] = []
+    never = skipped = 0
+    for scene in _scenes(rows):
         # The one-read frame does the same work whatever the step budget, so its medians from every
         # budget's round-robin are pooled: one bound per scene, less at the mercy of noise.
         timed = [r.one_read_ms for r in scene if r.one_read_ms]
         one_read = statistics.median(timed) if timed else None
-        fastest = {
+        fastest: dict[str, Row | None] = {
             technique: min(
                 (r for r in scene if r.technique == technique and r.iou >= IOU_EQUAL),
                 key=lambda r: r.frame_ms,
@@ -561,22 +571,23 @@ def _misses(comparisons: list[Comparison]) -> list[str]:
     missed = [c for c in comparisons if c.ratio < 3.0]
     if not missed:
         return []
-    by_budget = [c for c in missed if c.budget_can_reach_3x]
+    by_budget = [c for c in missed if c.fastest_under_a_third]
+    # Medians of a few frames each: within 10% of 3x, which side a comparison falls on is noise.
+    close = sum(2.7 <= c.theirs.frame_ms / c.cheapest_ours.frame_ms < 3.3 for c in missed)
     lines = [
         "### Where 3x at equal accuracy is missed",
         "",
         f"{len(missed)} comparisons. In {len(missed) - len(by_budget)} of them even extrusion mapping's fastest "
-        "frame in the scene, at any step budget and whatever its accuracy, is over a third of the other method's "
-        "frame: no step budget can give 3x there. What costs is the per-pixel work that does not shrink with "
-        "the budget (the view ray set up, the first step's arithmetic, the wall normal's filtered read), which "
-        "llvmpipe runs for every pixel of a block, since it executes both sides of every branch. "
+        "frame in the scene, at any of the step budgets and whatever its accuracy, is over a third of the other "
+        "method's frame: none of the budgets gives 3x there, and what costs is the per-pixel work that the budget "
+        "does not shrink. "
         + (
-            f"In {len(by_budget)} it is the steps: there extrusion mapping's cheaper budgets are under a third of "
-            "the other's frame but fall short of the accuracy (grazing rays that pass near walls cross them texel "
-            "by texel), so a march that converged in fewer steps could meet 3x."
+            f"In {len(by_budget)} the budget decides: extrusion mapping's cheaper budgets are under a third of the "
+            "other's frame but fall short of the accuracy, so a march that converged in fewer steps could meet 3x. "
             if by_budget
-            else "None is decided by the steps."
-        ),
+            else "None is decided by the budget. "
+        )
+        + f"In {close} the other's frame is within 10% of 3x extrusion mapping's fastest, where timing noise decides.",
         "",
         "| screen | map | angle | other (steps) | other ms | extrusion steps | extrusion ms | ratio "
         "| extrusion's fastest ms (steps, IoU) | other / fastest | one read ms | 3x leaves (one-read frames) |",
@@ -584,8 +595,8 @@ def _misses(comparisons: list[Comparison]) -> list[str]:
     ]
     for c in missed:
         fastest = c.cheapest_ours
-        one_read = "–" if c.one_read_ms is None else f"{c.one_read_ms:.2f}"
-        leaves = "–" if c.one_read_ms is None else f"{c.theirs.frame_ms / 3.0 / c.one_read_ms:.2f}"
+        one_read = "–" if not c.one_read_ms else f"{c.one_read_ms:.2f}"
+        leaves = "–" if not c.one_read_ms else f"{c.theirs.frame_ms / 3.0 / c.one_read_ms:.2f}"
         lines.append(
             f"| {c.ours.screen} | {c.ours.shape} {c.ours.map_size}² | {c.ours.angle:g} | "
             f"{c.theirs.technique} ({c.theirs.steps}) | {c.theirs.frame_ms:.2f} | {c.ours.steps} | "
@@ -602,7 +613,10 @@ def _misses(comparisons: list[Comparison]) -> list[str]:
     return lines
 
 
-def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = False) -> list[str]:
+def _targets(
+    rows: list[Row], comparisons: tuple[list[Comparison], int, int], quick: bool, seconds: float, interrupted: bool
+) -> list[str]:
+    """The report's verdict on each of the issue's targets; comparisons: _equal_accuracy(rows)."""
     lines = []
     at_30 = [r for r in rows if r.technique == "extrusion" and r.steps == 30]
     paper_config = [r for r in at_30 if r.screen == "1024x768" and r.map_size == 512] or at_30
@@ -615,10 +629,10 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             f"**{'met' if worst >= 1.5 else 'missed'}**, {worst:.2f}x to {max(speedups):.2f}x "
             f"over {len(speedups)} scenes ({paper_config[0].screen}, {paper_config[0].map_size}²)."
         )
-    comparisons, never, skipped = _equal_accuracy(rows)
-    equal = [c.ratio for c in comparisons]
+    paired, never, skipped = comparisons
+    equal = [c.ratio for c in paired]
     ceilings, reachable, march_ratios = [], [], []
-    for c in comparisons:
+    for c in paired:
         if c.one_read_ms:
             # No technique's frame is shorter than the one-read frame.
             ceilings.append(c.theirs.frame_ms / c.one_read_ms)
@@ -673,8 +687,7 @@ def _targets(rows: list[Row], quick: bool, seconds: float, interrupted: bool = F
             "floor are left out as noise)."
         )
     matched = []
-    for key in sorted({(r.screen, r.map_size, r.shape, r.angle) for r in rows}):
-        scene_rows = [r for r in rows if (r.screen, r.map_size, r.shape, r.angle) == key]
+    for scene_rows in _scenes(rows):
         for technique in ("relief", "pom", "cone", "relaxed-cone"):
             theirs = [r for r in scene_rows if r.technique == technique]
             if not theirs:
