@@ -3,7 +3,7 @@
 It imports nothing of extrutool until a test asks for the ``extrutool_golden`` fixture, so a
 test suite that never uses it pays nothing for it (extrutool's import brings numba, OpenCV and
 OpenImageIO) and cannot be broken by it. The fixture's work is
-:class:`extrutool.pytest_plugin.GoldenRenders`.
+:class:`extrutool.testing.pytest_plugin.GoldenRenders`.
 """
 
 from __future__ import annotations
@@ -38,12 +38,12 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 @pytest.fixture
 def extrutool_golden(request: pytest.FixtureRequest) -> Any:
     """Render glTF assets with named cameras and compare each render with a golden PNG."""
-    from extrutool.pytest_plugin import GoldenRenders
+    from extrutool.testing.pytest_plugin import GoldenRenders
 
     return GoldenRenders(request)
 
 
 def pytest_terminal_summary(terminalreporter: Any) -> None:
-    plugin = sys.modules.get("extrutool.pytest_plugin")  # only if a test used the fixture
+    plugin = sys.modules.get("extrutool.testing.pytest_plugin")  # only if a test used the fixture
     if plugin is not None:
         plugin.report_written(terminalreporter)

@@ -34,7 +34,7 @@ def gl():
 def gltf_validator():
     """A function running the Khronos glTF-Validator on a file and returning its report (the
     same runner as ``extrutool validate``)."""
-    from extrutool.validate import khronos_report
+    from extrutool.gltf.validate import khronos_report
 
     if not _validator_available():
         if os.environ.get("CI"):
@@ -57,14 +57,14 @@ def deliberately_invalid(path: Path) -> Path:
 
 
 def _validator_available() -> bool:
-    from extrutool.validate import find_node_modules
+    from extrutool.gltf.validate import find_node_modules
 
     return bool(shutil.which("node") and find_node_modules())
 
 
 def _validate_written(folder: Path) -> None:
     """Every .glb under ``folder`` not yet checked passes the Khronos validator cleanly."""
-    from extrutool.validate import khronos_reports
+    from extrutool.gltf.validate import khronos_reports
 
     files = sorted(p.resolve() for p in folder.rglob("*.glb") if p.resolve() not in DELIBERATELY_INVALID | _validated)
     files = [p for p in files if p.stat().st_size > 0]

@@ -12,7 +12,7 @@ import numpy as np
 import shapely
 import trimesh
 
-from extrutool.camera import Camera
+from extrutool.core.camera import Camera
 from extrutool.render.context import get_context, park_framebuffer
 
 _VERTEX = """

@@ -12,7 +12,8 @@ import numpy as np
 import pygltflib
 import trimesh
 
-from extrutool.document import ELEMENT_ARRAY_BUFFER, empty_document
+from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+from extrutool.gltf.document import empty_document
 
 RED_PNG_SIZE = 4
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from extrutool.bench.truth import pixel_rays
-from extrutool.camera import Camera
+from extrutool.core.camera import Camera
 
 
 def _bilinear(channel: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -7,10 +7,10 @@ import pygltflib
 import pytest
 
 import extrutool
-from extrutool import builtin
-from extrutool.atlas import load_atlas, pack_atlas, save_atlas
-from extrutool.cli import main
-from extrutool.material import EXTRAS_KEY, material_from_extras
+from extrutool.baking.atlas import load_atlas, pack_atlas, save_atlas
+from extrutool.commands.main import main
+from extrutool.demo import builtin
+from extrutool.gltf.extras import EXTRAS_KEY, material_from_extras
 
 from . import procedural
 
@@ -81,7 +81,7 @@ def test_fallback_textures_address_each_materials_tile(tmp_path, maps):
     assert panel.extras[EXTRAS_KEY]["version"] == 2 and panel.extras[EXTRAS_KEY]["mapRegion"] == list(
         atlas.regions["square"]
     )
-    from extrutool.gltf_io import GltfReader
+    from extrutool.gltf.reader import GltfReader
 
     reader = GltfReader(gltf, output, gltf.binary_blob())
     mask = reader.texture_pixels(info.index)[..., 3] > 127
@@ -112,7 +112,7 @@ def test_atlas_mistakes_are_one_clear_line(tmp_path, maps, capfd):
     assert not (tmp_path / "x.glb").exists()
     shapes = [tmp_path / "a.png", tmp_path / "b.png"]
     for path in shapes:
-        extrutool.images.write_image(np.pad(np.full((8, 8), 255, np.uint8), 8), path)
+        extrutool.core.images.write_image(np.pad(np.full((8, 8), 255, np.uint8), 8), path)
     assert main(["bake", *map(str, shapes), "-o", str(tmp_path / "two.png")]) == 0
     assert set(load_atlas(tmp_path / "two.png").maps) == {"a", "b"}
     assert main(["bake", str(shapes[0]), str(shapes[0]), "-o", str(tmp_path / "dup.png")]) == 2

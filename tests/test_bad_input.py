@@ -19,11 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from extrutool.cli import main
-from extrutool.document import load_document
-from extrutool.errors import ExtrutoolError
-from extrutool.gltf_io import load_scene
-from extrutool.images import read_image
+from extrutool.commands.main import main
+from extrutool.core.errors import ExtrutoolError
+from extrutool.core.images import read_image
+from extrutool.gltf.document import load_document
+from extrutool.gltf.scene import load_scene
 
 from .conftest import deliberately_invalid
 from .corpus import make_corpus

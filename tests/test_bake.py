@@ -12,8 +12,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import extrutool
-from extrutool.bake import ExtrutoolWarning, shape_mask
-from extrutool.errors import InputError
+from extrutool.baking.bake import ExtrutoolWarning, shape_mask
+from extrutool.core.errors import InputError
 
 
 def brute_force_distance(mask: np.ndarray) -> np.ndarray:

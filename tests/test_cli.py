@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 import extrutool
-from extrutool import builtin
-from extrutool.cli import main
-from extrutool.images import read_image, write_image
+from extrutool.commands.main import main
+from extrutool.core.images import read_image, write_image
+from extrutool.demo import builtin
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_bake_apply_preview_from_the_command_line(files, tmp_path, capfd, gl):
     assert _run([*apply_args, "--tiles", "2,2"], capfd)[0] == 0
     camera = ["--eye", "0.5,0.4,1.6", "--target", "0,0,0", "--up", "0,1,0", "--fov", "45"]
     assert _run(["preview", str(asset), "-o", str(image), "--size", "96x64", *camera], capfd)[0] == 0
-    pixels = extrutool.images.read_image(image).pixels
+    pixels = extrutool.core.images.read_image(image).pixels
     assert pixels.shape == (64, 96, 4) and 0 < (pixels[..., 3] > 0).mean() < 1
 
 
@@ -70,6 +70,147 @@ def test_every_command_has_help(command):
     args = [sys.executable, "-m", "extrutool", *([command] if command else []), "--help"]
     result = subprocess.run(args, capture_output=True, text=True, check=False)
     assert result.returncode == 0 and "usage: extrutool" in result.stdout
+
+
+#: What `extrutool --help` must not cost: each of these takes a noticeable share of a second to load.
+HEAVY = ("numpy", "numba", "cv2", "OpenImageIO", "trimesh", "moderngl", "pygltflib")
+
+
+def _imported(*argv: str) -> tuple[subprocess.CompletedProcess, set[str]]:
+    """Run ``python -X importtime -m extrutool ARGV``; the top-level packages it imported."""
+    result = subprocess.run(
+        [sys.executable, "-X", "importtime", "-m", "extrutool", *argv], capture_output=True, text=True, check=False
+    )
+    names = {
+        line.rsplit("|", 1)[1].strip().split(".")[0]
+        for line in result.stderr.splitlines()
+        if line.startswith("import time:")
+    }
+    return result, names
+
+
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["--version"], [], ["validate", "--help"]], ids=lambda a: " ".join(a) or "no-command"
+)
+def test_help_loads_no_heavy_library(argv):
+    result, names = _imported(*argv)
+    assert result.returncode == (2 if not argv else 0), result.stderr
+    assert "extrutool" in names, "-X importtime printed nothing"  # the probe itself works
+    assert names & set(HEAVY) == set(), result.stderr
+
+
+def test_validate_loads_no_numba(files):
+    result, names = _imported("validate", str(files / "quad.glb"))
+    assert result.returncode in (0, 1) and "Traceback" not in result.stderr, result.stderr
+    assert names & {"numba", "cv2", "trimesh", "moderngl"} == set()
+
+
+def test_the_command_table_lists_each_module_and_its_help():
+    import importlib
+
+    from extrutool.commands.main import COMMANDS
+
+    for name, (module_name, help_text) in COMMANDS.items():
+        module = importlib.import_module(module_name)
+        assert help_text == module.HELP, name
+        assert callable(module.add_arguments) and callable(module.run), name
+
+
+#: Number-list flags and a value of each that starts with a minus sign: (command, flag, text,
+#: the library argument it reaches, the value it must arrive as).
+NEGATIVE_VALUES = [
+    ("preview", "--eye", "-1.5,2,3", "eye", (-1.5, 2.0, 3.0)),
+    ("preview", "--target", "-0.5,-0.25,0", "target", (-0.5, -0.25, 0.0)),
+    ("preview", "--up", "-1,0,0", "up", (-1.0, 0.0, 0.0)),
+    ("preview", "--light", "-1,-1,1", "light", ((-1.0, -1.0, 1.0),)),
+    ("apply", "--color", "-0,0.5,1", "base_color", (0.0, 0.5, 1.0, 1.0)),
+    ("apply", "--tiles", "2,0.5", "tiles", (2.0, 0.5)),
+]
+
+
+def _library_calls(monkeypatch) -> dict:
+    """Stand-ins for the library calls the preview and apply commands make: what they were given."""
+    import extrutool.extrude.apply as apply_module
+    import extrutool.render.preview as preview_module
+
+    seen: dict = {}
+
+    def preview(asset, options=None, **overrides):
+        seen.update((field, getattr(options, field)) for field in ("eye", "target", "up", "light", "size"))
+        return np.zeros((options.size[1], options.size[0], 4), np.uint8)
+
+    def apply(mesh, extrusion_map, **options):
+        seen.update(options)
+        return "asset"
+
+    monkeypatch.setattr(preview_module, "preview", preview)
+    monkeypatch.setattr(apply_module, "apply", apply)
+    monkeypatch.setattr(apply_module, "save_asset", lambda asset, path: seen.setdefault("saved", path))
+    return seen
+
+
+def _command_line(files, tmp_path, command: str, *flags: str) -> list[str]:
+    if command == "preview":
+        return ["preview", str(files / "quad.glb"), "-o", str(tmp_path / "p.png"), "--size", "8x8", *flags]
+    mesh, extrusion_map, output = files / "quad.obj", files / "map.png", tmp_path / "a.glb"
+    return ["apply", str(mesh), "-m", str(extrusion_map), "-o", str(output), "--depth", "0.05", *flags]
+
+
+@pytest.mark.parametrize("spelling", ["separate", "joined"])
+@pytest.mark.parametrize(("command", "flag", "text", "argument", "expected"), NEGATIVE_VALUES, ids=lambda v: str(v))
+def test_number_lists_may_start_with_a_minus_sign(
+    files, tmp_path, capfd, monkeypatch, command, flag, text, argument, expected, spelling
+):
+    """``--eye -1,2,3`` and ``--eye=-1,2,3`` both reach the library (argparse alone reads the
+    first as an unknown option, and then says --eye "expected one argument")."""
+    seen = _library_calls(monkeypatch)
+    words = [flag, text] if spelling == "separate" else [f"{flag}={text}"]
+    status, _, err = _run(_command_line(files, tmp_path, command, *words), capfd)
+    assert status == 0, err
+    assert seen[argument] == expected
+
+
+@pytest.mark.parametrize("spelling", ["separate", "joined"])
+@pytest.mark.parametrize(
+    ("command", "flag", "text", "message"),
+    [
+        ("apply", "--tiles", "-1,2", "invalid tiles '-1,2': both counts must be positive"),
+        ("apply", "--color", "-0.5,0,0", "invalid colour '-0.5,0,0': each component must be in [0, 1]"),
+        ("preview", "--eye", "-1,2", "invalid vector X,Y,Z '-1,2': expected 3 comma-separated numbers"),
+        ("preview", "--light", "-0,0,-0", "invalid direction '-0,0,-0': it must not be zero"),
+    ],
+    ids=lambda v: str(v),
+)
+def test_a_bad_negative_number_list_gets_its_own_error(files, tmp_path, capfd, command, flag, text, message, spelling):
+    words = [flag, text] if spelling == "separate" else [f"{flag}={text}"]
+    status, _, err = _run(_command_line(files, tmp_path, command, *words), capfd)
+    assert status == 2 and err.strip().splitlines() == [
+        f"extrutool: error: argument {flag}: {message} (see 'extrutool {command} --help')"
+    ]
+
+
+def test_several_negative_lights_and_a_camera_reach_the_renderer(files, tmp_path, capfd, monkeypatch):
+    seen = _library_calls(monkeypatch)
+    flags = ["--light", "-1,0,0", "--light=-0,-1,-0.5", "--eye", "-.5,-1e-1,2", "--target=-1,-2,-3"]
+    status, _, err = _run(_command_line(files, tmp_path, "preview", *flags), capfd)
+    assert status == 0, err
+    assert seen["light"] == ((-1.0, 0.0, 0.0), (0.0, -1.0, -0.5))
+    assert seen["eye"] == (-0.5, -0.1, 2.0) and seen["target"] == (-1.0, -2.0, -3.0)
+
+
+def test_the_library_keeps_the_rules_the_commands_rely_on(files, tmp_path):
+    """Rules about the data live in the library, so the API refuses what the CLI refuses."""
+    from extrutool.baking.atlas import bake_atlas
+
+    with pytest.raises(extrutool.UsageError, match="atlas tiles are named by file: shape given twice"):
+        bake_atlas([files / "shape.png", tmp_path / "shape.png"])
+    with pytest.raises(extrutool.UsageError, match="an atlas tile cannot repeat"):
+        bake_atlas([files / "shape.png"], tileable=True)
+    atlas = bake_atlas([files / "shape.png", files / "black.png"][:1], max_distance=8.0)
+    assert list(atlas.maps) == ["shape"] and atlas.maps["shape"].max_distance == 8.0
+    with pytest.raises(extrutool.UsageError, match="preview renders glTF") as refused:
+        extrutool.preview(files / "quad.obj", size=(8, 8))
+    assert refused.value.path == str(files / "quad.obj")
 
 
 def test_bad_usage_from_a_real_process_is_one_line(files, tmp_path):
@@ -226,7 +367,7 @@ def test_orbit_and_named_cameras_from_the_command_line(files, tmp_path, capfd, g
         "48x40",
     ]
     assert _run(argv, capfd)[0] == 0
-    assert extrutool.images.read_image(sheet).pixels.shape == (40, 96, 4)
+    assert extrutool.core.images.read_image(sheet).pixels.shape == (40, 96, 4)
     cameras.write_text(json.dumps({"front": {"eye": [0, 0]}}))
     status, _, err = _run(argv, capfd)
     assert status == 1 and err.strip().splitlines() == [

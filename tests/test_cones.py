@@ -7,7 +7,7 @@ import math
 import numpy as np
 from scipy import ndimage
 
-from extrutool.cones import relaxed_cone_ratios
+from extrutool.baking.cones import relaxed_cone_ratios
 
 
 def _far_side(mask: np.ndarray, row: int, col: int, limit: float) -> float:

@@ -12,10 +12,10 @@ from hypothesis.extra.numpy import arrays
 from scipy import ndimage
 
 import extrutool
-from extrutool.bake import ExtrutoolWarning
+from extrutool.baking.bake import ExtrutoolWarning
+from extrutool.baking.distance import distances
+from extrutool.baking.extrusion_map import DISTANCE_SLACK
 from extrutool.bench import scenes
-from extrutool.distance import distances
-from extrutool.extrusion_map import DISTANCE_SLACK
 
 from .test_bake import brute_force_distance
 
@@ -235,7 +235,7 @@ def test_grey_or_noisy_backgrounds_are_not_edges(background, noise):
 
 
 def test_jpeg_of_a_binary_shape_keeps_its_distances(tmp_path):
-    from extrutool.images import write_image
+    from extrutool.core.images import write_image
 
     mask = scenes.shapes_mask(256)
     path = tmp_path / "shape.jpg"

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from extrutool.images import read_image, write_image
+from extrutool.core.images import read_image, write_image
 
 from .conftest import deliberately_invalid
 
@@ -97,7 +97,7 @@ def test_a_killed_write_of_every_output_kind_leaves_no_partial_target(tmp_path):
     before the rename leaves the target as it was."""
     code = (
         "import os, signal, sys\n"
-        "from extrutool import fileio\n"
+        "from extrutool.core import fileio\n"
         "with fileio.atomic_output(sys.argv[1]) as tmp:\n"
         "    tmp.write_bytes(b'half a new file')\n"
         "    os.kill(os.getpid(), signal.SIGKILL)\n"

@@ -12,7 +12,8 @@ from dataclasses import replace
 
 import pytest
 
-from extrutool.render.programs import ProgramCache, RenderFeatures, compose
+from extrutool.render.features import RenderFeatures
+from extrutool.render.programs import ProgramCache, compose
 
 from .glsl_preprocess import active_lines
 

@@ -24,12 +24,12 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from extrutool.document import load_document
-from extrutool.errors import ExtrutoolError
-from extrutool.extrusion_map import load_map
-from extrutool.gltf_io import load_scene
-from extrutool.images import read_image
-from extrutool.mesh import load_mesh
+from extrutool.baking.extrusion_map import load_map
+from extrutool.core.errors import ExtrutoolError
+from extrutool.core.images import read_image
+from extrutool.gltf.document import load_document
+from extrutool.gltf.mesh import load_mesh
+from extrutool.gltf.scene import load_scene
 
 from .conftest import deliberately_invalid
 

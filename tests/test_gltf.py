@@ -12,9 +12,9 @@ import pytest
 import trimesh
 
 import extrutool
-from extrutool import builtin
-from extrutool.errors import InputError
-from extrutool.material import EXTRAS_KEY, SCHEMA_VERSION, material_from_extras
+from extrutool.core.errors import InputError
+from extrutool.demo import builtin
+from extrutool.gltf.extras import EXTRAS_KEY, SCHEMA_VERSION, material_from_extras
 
 from .conftest import assert_valid_gltf, deliberately_invalid
 
@@ -142,8 +142,8 @@ def test_plain_gltf_text_with_embedded_buffer_renders(gl, tmp_path, emap):
 def test_the_assets_own_cameras_by_name(tmp_path):
     """Perspective camera nodes become named views in world space (looking down the node's -Z,
     +Y up, yfov in radians); ones the preview cannot use are refused only when asked for."""
-    from extrutool.errors import UsageError
-    from extrutool.preview import named_views
+    from extrutool.core.errors import UsageError
+    from extrutool.render.preview import named_views
 
     path = tmp_path / "cameras.glb"
     extrutool.save_asset(
@@ -181,7 +181,7 @@ def test_the_assets_own_cameras_by_name(tmp_path):
 
 
 def test_standard_views_frame_the_asset_and_turned_cameras_keep_their_distance():
-    from extrutool.camera import STANDARD_VIEWS, standard_view
+    from extrutool.core.camera import STANDARD_VIEWS, standard_view
 
     bounds = np.array([[-1.0, -0.5, -0.2], [3.0, 1.5, 0.4]])
     corners = np.array([[x, y, z, 1.0] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
@@ -258,10 +258,10 @@ VALID_DOCUMENT = {
 )
 def test_the_glTF_JSON_types_are_checked_before_reading(change, problem):
     """Wrong JSON types never reach a reader: pygltflib refuses some while building its objects,
-    the type check (extrutool.gltf_schema) the rest, each as one InputError."""
+    the type check (extrutool.gltf.schema) the rest, each as one InputError."""
     from pathlib import Path
 
-    from extrutool.gltf_io import parse_gltf_bytes
+    from extrutool.gltf.reader import parse_gltf_bytes
 
     document = copy.deepcopy(VALID_DOCUMENT)
     change(document)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from extrutool.bench import goldens_bench
-from extrutool.demo import FIGURE_CAMERA, FIGURE_SCENE_NAMES, figure_scenes
-from extrutool.goldens import TOLERANCES, compare
+from extrutool.demo.demo import FIGURE_CAMERA, FIGURE_SCENE_NAMES, figure_scenes
+from extrutool.testing.goldens import TOLERANCES, compare
 
 
 @pytest.fixture(scope="module")

@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 import extrutool
-from extrutool import builtin
-from extrutool.camera import Camera
-from extrutool.frames import uv_derivatives
+from extrutool.core.camera import Camera
+from extrutool.core.frames import uv_derivatives
+from extrutool.demo import builtin
 
 from .groundtruth import coverage, extruded_solid, iou, mesh_triangles, uv_frame, visible_normals
 

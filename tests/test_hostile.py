@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from extrutool.cli import main
-from extrutool.images import write_image
+from extrutool.commands.main import main
+from extrutool.core.images import write_image
 
 from .conftest import deliberately_invalid
 from .corpus import make_corpus

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import extrutool
-from extrutool.errors import InputError, UsageError
-from extrutool.images import read_image, write_image
+from extrutool.core.errors import InputError, UsageError
+from extrutool.core.images import read_image, write_image
 
 
 @pytest.fixture

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 
 import extrutool
-from extrutool import builtin
-from extrutool.demo import run_demo
-from extrutool.images import read_image
+from extrutool.core.images import read_image
+from extrutool.demo import builtin
+from extrutool.demo.demo import run_demo
 
 from .conftest import REPO, assert_valid_gltf
 
@@ -38,7 +38,7 @@ def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
         capture_output=True,
     )
     script = (
-        "import extrutool, extrutool.demo as d, sys\n"
+        "import extrutool, extrutool.demo.demo as d, sys\n"
         f"assert extrutool.__file__.startswith({str(target)!r}), extrutool.__file__\n"
         f"out = d.run_demo({str(tmp_path / 'demo')!r})\n"
         "print(out.preview)\n"
@@ -75,8 +75,8 @@ def test_demo_writes_a_valid_asset_and_a_preview_of_the_shapes(gl, tmp_path, glt
 
 
 def test_demo_figures_show_the_papers_effects(gl, tmp_path):
-    from extrutool.demo import FIGURE_SIZE, run_figures
-    from extrutool.images import read_image
+    from extrutool.core.images import read_image
+    from extrutool.demo.demo import FIGURE_SIZE, run_figures
 
     figure_1, figure_3, figure_4 = (read_image(path).pixels for path in run_figures(tmp_path))
     width, height = FIGURE_SIZE

@@ -3,8 +3,10 @@ sets, the fallback for plain viewers, validation, and nothing of the input lost.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,12 +15,13 @@ import pytest
 import trimesh
 
 import extrutool
-from extrutool import builtin
-from extrutool.cli import main
-from extrutool.document import load_document
-from extrutool.frames import vertex_tangents
-from extrutool.material import EXTRAS_KEY
-from extrutool.unwrap import UnwrapOptions, unwrap_document
+from extrutool.commands.main import main
+from extrutool.core.frames import vertex_tangents
+from extrutool.demo import builtin
+from extrutool.gltf.document import load_document
+from extrutool.gltf.extras import EXTRAS_KEY
+from extrutool.unwrap.options import UnwrapOptions
+from extrutool.unwrap.unwrap import unwrap_document
 
 from . import procedural
 from .conftest import assert_valid_gltf, deliberately_invalid
@@ -125,7 +128,7 @@ def test_apply_to_an_unknown_material_names_the_ones_there(tmp_path, assets, ema
 def test_a_chosen_uv_set_is_the_one_rendered(gl, tmp_path, emap):
     quad = builtin.quad()
     good = extrutool.preview(extrutool.apply(quad, emap, depth=0.05), size=(128, 128))
-    from extrutool.apply import document_from_meshes
+    from extrutool.extrude.apply import document_from_meshes
 
     document = document_from_meshes([quad])
     primitive = document.gltf.meshes[0].primitives[0]
@@ -164,7 +167,7 @@ def test_unwrap_guard_stops_a_run_past_its_limit_and_survives_a_crash(tmp_path, 
     assert not output.exists()
     crash = tmp_path / "crash.py"
     crash.write_text("import os, signal\nos.kill(os.getpid(), signal.SIGSEGV)\n")
-    monkeypatch.setattr("extrutool.unwrap._WORKER", crash)
+    monkeypatch.setattr("extrutool.unwrap.unwrap._WORKER", crash)
     assert main(["unwrap", str(assets["cylinder"]), "-o", str(output)]) == 1
     err = capfd.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "xatlas failed (signal 11)" in err[0] and not output.exists()
@@ -211,7 +214,7 @@ def test_ply_and_stl_without_uvs_are_unwrapped_on_request(gl, tmp_path, emap, gl
 
 
 def test_fallback_normal_map_and_tangents_follow_gltf_conventions(tmp_path, assets, emap):
-    from extrutool.fallback import normal_map
+    from extrutool.gltf.fallback import normal_map
 
     mask = np.zeros((32, 32), bool)
     mask[8:24, 8:24] = True
@@ -315,7 +318,8 @@ def test_non_manifold_mesh_unwraps(tmp_path):
 def _quantized_sparse_quad(path: Path) -> Path:
     """A quad as gltfpack and Blender write them: KHR_mesh_quantization (int16 positions under a
     scaling node, int8 normals, uint16 texture coordinates) and UVs in a sparse accessor."""
-    from extrutool.document import ELEMENT_ARRAY_BUFFER, empty_document
+    from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+    from extrutool.gltf.document import empty_document
 
     document = empty_document(path)
     gltf = document.gltf
@@ -367,7 +371,8 @@ def test_quantized_and_sparse_inputs(gl, tmp_path, emap, gltf_validator):
 def _two_primitive_asset(path: Path) -> Path:
     """Two quads in one mesh: the first with a custom attribute, 3-byte colours and one UV set;
     the second with two UV sets and TANGENTs made for TEXCOORD_0."""
-    from extrutool.document import ELEMENT_ARRAY_BUFFER, empty_document
+    from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+    from extrutool.gltf.document import empty_document
 
     document = empty_document(path)
     gltf = document.gltf
@@ -484,3 +489,52 @@ def test_images_in_formats_extrutool_does_not_decode_are_carried_through(tmp_pat
     assert main(["apply", str(asset), "-m", str(tmp_path / "m.png"), "-o", str(out), "--depth", "0.1"]) == 0
     written = pygltflib.GLTF2().load(str(out))
     assert any(image.mimeType == "image/ktx2" for image in written.images)
+
+
+def test_an_edited_or_replaced_asset_is_written_as_it_is_now(tmp_path, emap):
+    """asset_to_glb and save_asset encode the asset as it is when called: a dataclasses.replace
+    copy gets its own fields, and an edit to the document after apply is seen (an earlier cache of
+    the encoded bytes, shared by the copy, served the first encoding to both)."""
+    asset = extrutool.apply(builtin.quad(), emap, depth=0.05, base_color=(0.2, 0.5, 0.9, 1.0))
+    first = pygltflib.GLTF2.load_from_bytes(extrutool.asset_to_glb(asset))
+    assert first.materials[0].pbrMetallicRoughness.baseColorFactor == [0.2, 0.5, 0.9, 1.0]
+    assert first.materials[0].extras[EXTRAS_KEY]["depth"] == 0.05
+
+    replaced = dataclasses.replace(
+        asset, base_color=(1.0, 0.0, 0.0, 1.0), material=dataclasses.replace(asset.material, depth=0.1)
+    )
+    written = pygltflib.GLTF2.load_from_bytes(extrutool.asset_to_glb(replaced))
+    assert written.materials[0].pbrMetallicRoughness.baseColorFactor == [1.0, 0.0, 0.0, 1.0]
+    assert written.materials[0].extras[EXTRAS_KEY]["depth"] == 0.1
+
+    asset.document.gltf.nodes[0].translation = [0.0, 0.0, 2.0]
+    extrutool.save_asset(asset, tmp_path / "edited.glb")
+    edited = pygltflib.GLTF2().load(str(tmp_path / "edited.glb"))
+    assert edited.nodes[0].translation == [0.0, 0.0, 2.0]
+    assert edited.materials[0].pbrMetallicRoughness.baseColorFactor == [0.2, 0.5, 0.9, 1.0]  # the original's own
+    assert pygltflib.GLTF2.load_from_bytes(extrutool.asset_to_glb(asset)).nodes[0].translation == [0.0, 0.0, 2.0]
+
+
+def test_obj_and_mtl_in_latin_1_load_with_or_without_charset_normalizer(tmp_path, monkeypatch):
+    """OBJ and MTL files from older tools are often latin-1. extrutool decodes them itself
+    (UTF-8, else latin-1, which every byte is and OBJ's ASCII keywords survive): trimesh would try
+    UTF-8 and then import charset_normalizer, which nothing declares, so in a fresh environment
+    such a file was "not a readable obj mesh (No module named 'charset_normalizer')"."""
+    monkeypatch.setitem(sys.modules, "charset_normalizer", None)  # its import fails, as where it is missing
+    quad = (Path(__file__).parent / "corpus" / "good" / "quad.obj").read_bytes()
+    body = quad.split(b"o quad\n", 1)[1]  # vertices, UVs, normals and two triangles, in ASCII
+    (tmp_path / "old.mtl").write_bytes(b"# \xe9t\xe9 2004\nnewmtl caf\xe9\nKd 0.8 0.4 0.2\n")
+    obj = tmp_path / "old.obj"
+    obj.write_bytes(b"# r\xe9sum\xe9\nmtllib old.mtl\no caf\xe9\nusemtl caf\xe9\n" + body)
+    with pytest.raises(UnicodeDecodeError):
+        obj.read_bytes().decode("utf-8")
+
+    document = load_document(obj)
+    assert [node.name for node in document.gltf.nodes] == ["café"]
+    (material,) = document.gltf.materials
+    assert material.name == "café"  # the MTL, decoded the same way, gave its colour
+    assert material.pbrMetallicRoughness.baseColorFactor == pytest.approx([0.8, 0.4, 0.2, 1.0], abs=1e-2)
+    (primitive,) = document.gltf.meshes[0].primitives
+    assert len(document.read(primitive.indices).reshape(-1)) == 6
+    (mesh,) = extrutool.load_mesh(obj)
+    assert mesh.name == "café" and len(mesh.indices) == 2

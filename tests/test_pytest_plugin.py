@@ -12,9 +12,9 @@ import numpy as np
 import pygltflib
 
 import extrutool
-from extrutool import builtin
-from extrutool.camera import Camera
-from extrutool.goldens import read_golden
+from extrutool.core.camera import Camera
+from extrutool.demo import builtin
+from extrutool.testing.goldens import read_golden
 
 THREE_LINE_TEST = """
 def test_plane(extrutool_golden):
@@ -78,7 +78,7 @@ def test_tolerances_cameras_of_the_asset_and_unknown_names(gl, pytester):
     gltf.save(str(path))
     pytester.makepyfile(
         test_asset="""
-from extrutool.goldens import Tolerance
+from extrutool.testing.goldens import Tolerance
 
 def test_own_camera(extrutool_golden):
     extrutool_golden.check("assets/plane.glb", cameras="hero")

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import extrutool
-from extrutool import builtin
-from extrutool.camera import Camera
-from extrutool.gltf_io import Primitive
-from extrutool.mesh import SurfaceMesh, surface_mesh
+from extrutool.core.camera import Camera
+from extrutool.demo import builtin
+from extrutool.gltf.mesh import SurfaceMesh, surface_mesh
+from extrutool.gltf.scene import Primitive
 
 from .groundtruth import (
     coverage,
@@ -144,7 +144,7 @@ def _mirror_seam_strip(right_width: float) -> SurfaceMesh:
 
 
 def test_only_mirror_seams_split_vertices():
-    from extrutool.frames import split_at_mirror_seams
+    from extrutool.core.frames import split_at_mirror_seams
 
     for mesh in (builtin.quad(), builtin.box(), _quad_with_uvs([(1.0, 0.0), (0.0, 0.0), (0.0, 1.0), (1.0, 1.0)])):
         source, faces = split_at_mirror_seams(mesh.uvs, mesh.indices)
@@ -275,7 +275,7 @@ def test_tileable_map_tiles_without_a_seam(gl, tmp_path):
     mask[58:, 10:30] = True  # and one split top to bottom
     emap = extrutool.bake(mask, tileable=True)
     quad = _quad_with_uvs(UPRIGHT, 2.0, 1.0)
-    from extrutool.gltf_io import Primitive
+    from extrutool.gltf.scene import Primitive
     from extrutool.render.renderer import features_for
 
     material = extrutool.apply(quad, emap, depth=0.1, tiles=(4, 2)).material
@@ -330,7 +330,7 @@ def _panel_scene(tmp_path, emap, quad):
     one scene (so the hit's depth is written); with the truth of which shows where, from the
     real extruded solid and the same panel, and a function giving what the preview shows (1
     where the extrusion does, 2 where the panel does, 0 where neither)."""
-    from extrutool.gltf_io import Scene, load_scene
+    from extrutool.gltf.scene import Scene, load_scene
 
     from .groundtruth import visible_ids
 
@@ -481,7 +481,7 @@ def test_degenerate_shapes(gl, tmp_path, case):
 
 def test_empty_map_shows_nothing(gl, tmp_path):
     """A map with no shape (built directly: bake refuses one) renders no pixel and no NaN."""
-    from extrutool.extrusion_map import ExtrusionMap
+    from extrutool.baking.extrusion_map import ExtrusionMap
 
     empty = ExtrusionMap(
         np.zeros((16, 16), bool), np.full((16, 16), 64.0, np.float32), np.tile(np.float32([1, 0]), (16, 16, 1)), 64.0
@@ -759,8 +759,8 @@ def test_refinement_puts_outward_hits_on_the_level_set(gl, tmp_path):
 def test_primitives_sharing_a_program_keep_their_own_parameters(gl, sheet):
     """Two quads with one feature key (one program) but different colours and depths: each is
     drawn with its own uniforms, exactly as when drawn alone."""
-    from extrutool.gltf_io import Scene
-    from extrutool.material import DEFAULT_BASE_COLOR, ExtrusionMaterial
+    from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial
+    from extrutool.gltf.scene import Scene
 
     pixels = sheet.to_rgba(8)
     left = builtin.quad().transformed(np.array([[1, 0, 0, -0.6], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]]))
@@ -854,13 +854,12 @@ def test_relief_and_pom_share_the_search_and_differ_in_the_refinement(gl, techni
 
 
 def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, tmp_path, sheet, technique_scenes):
-    """bench render's lower bound, one_read.frag, reads the map once, where the view ray enters
+    """bench render's lower bound, shaders/bench/one_read.frag, reads the map once, where the view ray enters
     it: it covers exactly the pixels each technique settles on the shape's top at its first
     sample (hit depth 0), and nothing else. Were it to read elsewhere, or less than a technique
     must, its time would bound nothing."""
-    from extrutool.gltf_io import load_scene
-    from extrutool.preview import default_light
-    from extrutool.render.renderer import RenderSettings, SceneRenderer
+    from extrutool.bench.variants import ONE_READ, VariantRenderer
+    from extrutool.gltf.scene import load_scene
 
     assets, truths = technique_scenes
     # UVs in another unit square, and a map tiled 3 x 2 (not periodic: copies are clamped).
@@ -868,10 +867,10 @@ def test_the_one_read_frame_draws_the_tops_every_technique_starts_from(gl, tmp_p
     quad = _quad_with_uvs([(u + 2.0, v - 1.0) for u, v in UPRIGHT])
     extrutool.save_asset(extrutool.apply(quad, sheet, depth=DEPTH, tiles=(3, 2)), shifted)
     for path in (assets[30], shifted):
-        with SceneRenderer(load_scene(path)) as renderer:
+        with VariantRenderer(load_scene(path)) as renderer:
             for theta, (camera, footprint, _) in truths.items():
-                settings = RenderSettings(SIZE, camera, (default_light(camera),))
-                read_once = renderer.render(settings, fragment="one_read.frag").image[..., 3] > 0
+                settings = extrutool.RenderOptions(size=SIZE, camera=camera)
+                read_once = renderer.render_variant(settings, fragment=ONE_READ).image[..., 3] > 0
                 assert read_once.sum() > 0.1 * footprint.sum(), theta
                 techniques = ("extrusion", "relief", "cone") if path == assets[30] else ("extrusion",)
                 for technique in techniques:

@@ -26,12 +26,12 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from ..bake import GRADIENT_SIGMA, bake, signed_field, unit_gradient
-from ..distance import distances
-from ..errors import ExtrutoolError
-from ..extrusion_map import DISTANCE_METHODS, ExtrusionMap, save_map
-from ..fileio import atomic_output, write_bytes_atomic
-from . import scenes
+from extrutool.baking.bake import GRADIENT_SIGMA, bake, signed_field, unit_gradient
+from extrutool.baking.distance import distances
+from extrutool.baking.extrusion_map import DISTANCE_METHODS, ExtrusionMap, save_map
+from extrutool.bench import scenes
+from extrutool.core.errors import ExtrutoolError
+from extrutool.core.fileio import atomic_output, write_bytes_atomic
 
 #: The paper's Table 1 (seconds; Pentium IV 3 GHz, GeForce 7600GS): EDT, gradient, total.
 PAPER_TABLE_1 = {
@@ -174,7 +174,7 @@ def gradient_errors(size: int = 512) -> dict[str, dict[str, tuple[float, float]]
 
 _MEMORY_PROBE = """
 import resource, sys, numpy as np
-from extrutool.bake import bake
+from extrutool.baking.bake import bake
 warm = np.zeros((64, 64), bool)
 warm[20:40, 20:40] = True
 bake(warm, method=sys.argv[2])  # compile before measuring

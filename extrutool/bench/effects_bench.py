@@ -27,18 +27,18 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import builtin
-from ..apply import apply, save_asset
-from ..bake import bake
-from ..camera import Camera
-from ..fileio import write_bytes_atomic
-from ..gltf_io import Scene, load_scene
-from ..preview import default_light
-from ..render import DEFAULT_REFINE_STEPS
-from ..render.context import renderer_name
-from ..render.programs import RenderFeatures
-from ..render.renderer import Frame, RenderSettings, SceneRenderer
-from . import scenes
+from extrutool.baking.bake import bake
+from extrutool.bench import scenes
+from extrutool.bench.variants import BARE_MARCH, SURFACE, VariantRenderer
+from extrutool.core.camera import Camera
+from extrutool.core.fileio import write_bytes_atomic
+from extrutool.demo import builtin
+from extrutool.extrude.apply import apply, save_asset
+from extrutool.gltf.scene import Scene, load_scene
+from extrutool.render.context import renderer_name
+from extrutool.render.features import DEFAULT_REFINE_STEPS, RenderFeatures
+from extrutool.render.options import RenderOptions, default_light
+from extrutool.render.renderer import Frame
 
 MAP_SIZE = 512
 STEPS = 30  # the paper's budget
@@ -54,8 +54,8 @@ class Variant:
     name: str
     what: str
     adjust: Callable[[RenderFeatures], RenderFeatures] | None = None
-    settings: Callable[[RenderSettings], RenderSettings] | None = None
-    fragment: str = "surface.frag"
+    settings: Callable[[RenderOptions], RenderOptions] | None = None
+    fragment: str = SURFACE
     outward: bool = False  # drawn on the asset with outward extrusion
     same_image: bool = False  # must give the no-effect image exactly
 
@@ -71,8 +71,8 @@ def variants(lights: tuple[tuple[float, float, float], ...]) -> list[Variant]:
     return [
         Variant(
             "bare march",
-            "march, wall normal, one light, written straight (bare_march.frag)",
-            fragment="bare_march.frag",
+            "march, wall normal, one light, written straight (shaders/bench/bare_march.frag)",
+            fragment=BARE_MARCH,
             same_image=True,
         ),
         Variant("no effect", "what a scene that enables no effect compiles: march, wall normal, one light"),
@@ -104,7 +104,7 @@ def variants(lights: tuple[tuple[float, float, float], ...]) -> list[Variant]:
         Variant(
             "debug iterations",
             "heat map of iterations instead of shading",
-            settings=lambda s: replace(s, debug_view="iterations"),
+            settings=lambda s: replace(s, debug="iterations"),
         ),
         Variant(
             "shadows, 1 light",
@@ -114,9 +114,9 @@ def variants(lights: tuple[tuple[float, float, float], ...]) -> list[Variant]:
         Variant(
             "shadows, 4 lights",
             "four lights, a shadow march to each",
-            settings=lambda s: replace(s, shadows=True, light_directions=four),
+            settings=lambda s: replace(s, shadows=True, light=four),
         ),
-        Variant("4 lights, no shadows", "four lights added up", settings=lambda s: replace(s, light_directions=four)),
+        Variant("4 lights, no shadows", "four lights added up", settings=lambda s: replace(s, light=four)),
         Variant(
             f"outward {OUTWARD_TEXELS:g}, refine 0",
             "outward extrusion (level set), no bisection",
@@ -167,16 +167,16 @@ def _camera(screen: tuple[int, int]) -> Camera:
 
 def time_scene(shape: str, screen: tuple[int, int], rounds: int, log: Callable[[str], None]) -> list[Timing]:
     camera = _camera(screen)
-    base = RenderSettings(screen, camera, (default_light(camera),), refine_steps=DEFAULT_REFINE_STEPS)
-    chosen = variants(base.light_directions)
+    base = RenderOptions(size=screen, camera=camera, light=default_light(camera), refine_steps=DEFAULT_REFINE_STEPS)
+    chosen = variants(base.light)
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
         plain, grown = _scene(shape, 0.0, Path(scratch)), _scene(shape, OUTWARD_TEXELS, Path(scratch))
-        with SceneRenderer(plain) as plain_renderer, SceneRenderer(grown) as grown_renderer:
+        with VariantRenderer(plain) as plain_renderer, VariantRenderer(grown) as grown_renderer:
 
             def draw(variant: Variant) -> Frame:
                 renderer = grown_renderer if variant.outward else plain_renderer
                 settings = variant.settings(base) if variant.settings else base
-                return renderer.render(settings, adjust=variant.adjust, fragment=variant.fragment)
+                return renderer.render_variant(settings, adjust=variant.adjust, fragment=variant.fragment)
 
             first = {variant.name: draw(variant) for variant in chosen}  # compiles every program
             reference = first["no effect"].image
@@ -215,9 +215,9 @@ def mean_iterations(shape: str, screen: tuple[int, int]) -> float:
     camera = _camera(screen)
     with (
         tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch,
-        SceneRenderer(_scene(shape, 0.0, Path(scratch))) as renderer,
+        VariantRenderer(_scene(shape, 0.0, Path(scratch))) as renderer,
     ):
-        frame = renderer.render(RenderSettings(screen, camera, (default_light(camera),), stats=True))
+        frame = renderer.render(RenderOptions(size=screen, camera=camera, stats=True))
     covered = frame.image[..., 3] > 0
     return float(frame.iterations[covered].mean())
 

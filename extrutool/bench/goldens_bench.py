@@ -1,6 +1,6 @@
 """``extrutool bench goldens``: which image metric tells a real regression from rasteriser noise.
 
-The paper's figure scenes (:func:`extrutool.demo.figure_scenes`) rendered as goldens on llvmpipe,
+The paper's figure scenes (:func:`figure_scenes`) rendered as goldens on llvmpipe,
 then three renders of each that a golden test must judge: the same scene on Mesa's softpipe (an
 independent software rasteriser: harmless noise, which must pass), the camera turned by one
 degree round its target, and every extrusion 2% deeper (regressions, which must fail). For each,
@@ -23,11 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..demo import FIGURE_CAMERA, figure_scenes
-from ..errors import ExtrutoolError
-from ..fileio import write_bytes_atomic
-from ..goldens import TOLERANCES, compare
-from ..preview import preview_views
+from extrutool.core.errors import ExtrutoolError
+from extrutool.core.fileio import write_bytes_atomic
+from extrutool.demo.demo import FIGURE_CAMERA, figure_scenes
+from extrutool.render.preview import preview_views
+from extrutool.testing.goldens import TOLERANCES, compare
 
 SIZES = ((256, 256), (512, 512))
 TURN_DEG = 1.0
@@ -158,7 +158,7 @@ def _separation(rows: list[dict], size: str) -> list[str]:
 
 
 def _report(rows: list[dict], costs: dict[str, dict[str, float]], seconds: float) -> str:
-    from ..render.context import renderer_name
+    from extrutool.render.context import renderer_name
 
     default = TOLERANCES["default"]
     noise_ok = all(r["passes_default"] for r in rows if r["perturbation"] == PERTURBATIONS[0])
@@ -169,7 +169,7 @@ def _report(rows: list[dict], costs: dict[str, dict[str, float]], seconds: float
         f"Written by `extrutool bench goldens`; rerun it to refresh. Goldens rendered by {renderer_name()}; "
         f"total {seconds:.0f} s.",
         "",
-        "Every figure scene (`extrutool.demo.figure_scenes`: three depths, the iterations view, outward widths, the",
+        "Every figure scene (`figure_scenes`: three depths, the iterations view, outward widths, the",
         "other techniques) rendered as a golden, then judged against: the same scene rendered by Mesa's softpipe,",
         f"an independent software rasteriser (noise: must pass); the camera turned {TURN_DEG:g} degree round its",
         f"target; every extrusion {DEPTH_SCALE - 1:.0%} deeper (regressions: must fail).",

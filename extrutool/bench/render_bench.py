@@ -28,19 +28,21 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import builtin
-from ..apply import apply, save_asset
-from ..bake import bake
-from ..camera import Camera
-from ..fileio import atomic_output, write_bytes_atomic
-from ..gltf_io import load_scene
-from ..images import write_image
-from ..preview import contact_sheet, default_light
-from ..render import TECHNIQUES, WALL_NORMALS
-from ..render.context import renderer_name
-from ..render.renderer import RenderSettings, SceneRenderer
-from . import scenes
-from .truth import cast, quad_frame
+from extrutool.baking.bake import bake
+from extrutool.bench import scenes
+from extrutool.bench.truth import cast, quad_frame
+from extrutool.bench.variants import ONE_READ as ONE_READ_FRAGMENT
+from extrutool.bench.variants import VariantRenderer
+from extrutool.core.camera import Camera
+from extrutool.core.fileio import atomic_output, write_bytes_atomic
+from extrutool.core.images import write_image
+from extrutool.demo import builtin
+from extrutool.extrude.apply import apply, save_asset
+from extrutool.gltf.scene import load_scene
+from extrutool.render.context import renderer_name
+from extrutool.render.features import TECHNIQUES, WALL_NORMALS
+from extrutool.render.options import RenderOptions
+from extrutool.render.preview import contact_sheet
 
 DEPTH = 0.1  # metres, on a 2 m plane
 FLOOR = "floor"  # the round-robin's entry for the plane without a march (Row.floor_ms)
@@ -118,9 +120,10 @@ def _camera(angle: float) -> Camera:
     return Camera(eye, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), fov_deg=FOV_DEG, near=0.05, far=10.0)
 
 
-def _scene(emap, steps: int, folder: Path):
-    path = folder / f"plane-{steps}.glb"
-    save_asset(apply(builtin.quad(2.0, 2.0), emap, depth=DEPTH, max_steps=steps), path)
+def _scene(emap, folder: Path):
+    """The 2 m plane with ``emap`` applied, as written and read back; step budgets are set per frame."""
+    path = folder / "plane.glb"
+    save_asset(apply(builtin.quad(2.0, 2.0), emap, depth=DEPTH), path)
     return load_scene(path)
 
 
@@ -128,13 +131,13 @@ def _no_march(features):
     return replace(features, extrusion=False)
 
 
-def _timed_frame(renderer: SceneRenderer, settings: RenderSettings, entry: str) -> float:
+def _timed_frame(renderer: VariantRenderer, settings: RenderOptions, entry: str) -> float:
     """Milliseconds of one frame of a technique, of the floor (the plane with no march) or of the
     one-read frame (the plane and one map read per pixel)."""
     if entry == FLOOR:
-        return renderer.render(settings, adjust=_no_march).frame_ms
+        return renderer.render_variant(settings, adjust=_no_march).frame_ms
     if entry == ONE_READ:
-        return renderer.render(settings, fragment="one_read.frag").frame_ms
+        return renderer.render_variant(settings, fragment=ONE_READ_FRAGMENT).frame_ms
     return renderer.render(replace(settings, technique=entry)).frame_ms
 
 
@@ -149,7 +152,7 @@ def _measure(renderer, settings, truth, technique: str, walls_are_texel_faces: b
     iterations = float(frame.iterations[covered].mean()) if covered.any() else 0.0
     normal_error = None
     if walls_are_texel_faces:  # curved outlines' true walls are not the texel faces the cast hits
-        shown = renderer.render(replace(settings, debug_view="normals", technique=technique)).image
+        shown = renderer.render(replace(settings, debug="normals", technique=technique)).image
         ours = shown[..., :3].astype(np.float64) / 255.0 * 2.0 - 1.0
         ours /= np.maximum(np.linalg.norm(ours, axis=-1, keepdims=True), 1e-9)
         walls = both & (truth.depth > 0)
@@ -180,7 +183,7 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
     quad = builtin.quad(2.0, 2.0)
     frame = quad_frame(quad.positions[quad.indices[0]], quad.uvs[quad.indices[0]], quad.normals[0], DEPTH)
     reference = cast(scenes.shapes_mask(REFERENCE_SIZE[quick]), frame, camera, screen)
-    settings = RenderSettings(screen, camera, (default_light(camera),))
+    settings = RenderOptions(size=screen, camera=camera)
     variants: list[tuple[str, str, object, dict, str]] = []  # knob, setting, scene, settings changes, note
     sizes = (256, 512) if quick else (256, 512, 1024, 2048)
     knobs = [] if knobs is None else knobs  # filled knob by knob: an interrupted run keeps the finished ones
@@ -222,7 +225,7 @@ def knob_rows(quick: bool, log: Callable[[str], None], knobs: list[Knob] | None 
         for knob, members in groups.items():
             # A knob's settings side by side: each its own scene, all open at once, timed round-robin.
             with ExitStack() as opened:
-                renderers = [opened.enter_context(SceneRenderer(scene)) for _, scene, _, _ in members]
+                renderers = [opened.enter_context(VariantRenderer(scene)) for _, scene, _, _ in members]
                 chosen = [replace(settings, **changes) for _, _, changes, _ in members]
                 accuracy = []
                 for renderer, frame_settings, (_, _, _, note) in zip(renderers, chosen, members, strict=True):
@@ -257,7 +260,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
     try:
         import matplotlib  # noqa: F401 - checked now, not after minutes of timing
     except ImportError:
-        from ..errors import ExtrutoolError
+        from extrutool.core.errors import ExtrutoolError
 
         raise ExtrutoolError("the benchmark's plot needs matplotlib: pip install 'extrutool[bench]'") from None
     plan = QUICK if quick else FULL
@@ -277,51 +280,47 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
             emap = bake(mask)
             quad = builtin.quad(2.0, 2.0)
             frame = quad_frame(quad.positions[quad.indices[0]], quad.uvs[quad.indices[0]], quad.normals[0], DEPTH)
-            with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
+            with (
+                tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch,
+                VariantRenderer(_scene(emap, Path(scratch))) as renderer,
+            ):
                 for steps in plan["budgets"]:
-                    with SceneRenderer(_scene(emap, steps, Path(scratch))) as renderer:
-                        for angle in plan["angles"]:
-                            camera = _camera(angle)
-                            if (size, shape, screen, angle) not in truths:
-                                truths[size, shape, screen, angle] = cast(emap.shape, frame, camera, screen)
-                            truth = truths[size, shape, screen, angle]
-                            settings = RenderSettings(screen, camera, (default_light(camera),))
-                            measured = {t: _measure(renderer, settings, truth, t, shape == "text") for t in TECHNIQUES}
-                            entries = (*TECHNIQUES, FLOOR, ONE_READ)
-                            times: dict[str, list[float]] = {t: [] for t in entries}
-                            for entry in entries:  # warm-up: compile and first draw
-                                _timed_frame(renderer, settings, entry)
-                            for _ in range(plan["rounds"]):
-                                for entry in order.sample(list(entries), len(entries)):
-                                    times[entry].append(_timed_frame(renderer, settings, entry))
-                            for technique in TECHNIQUES:
-                                iou, depth_error, iterations, normal_error = measured[technique]
-                                rows.append(
-                                    Row(
-                                        f"{screen[0]}x{screen[1]}",
-                                        size,
-                                        shape,
-                                        angle,
-                                        technique,
-                                        steps,
-                                        statistics.median(times[technique]),
-                                        iterations,
-                                        iou,
-                                        depth_error,
-                                        normal_error,
-                                        statistics.median(times[FLOOR]),
-                                        statistics.median(times[ONE_READ]),
-                                    )
+                    for angle in plan["angles"]:
+                        camera = _camera(angle)
+                        if (size, shape, screen, angle) not in truths:
+                            truths[size, shape, screen, angle] = cast(emap.shape, frame, camera, screen)
+                        truth = truths[size, shape, screen, angle]
+                        settings = RenderOptions(size=screen, camera=camera, max_steps=steps)
+                        measured = {t: _measure(renderer, settings, truth, t, shape == "text") for t in TECHNIQUES}
+                        entries = (*TECHNIQUES, FLOOR, ONE_READ)
+                        times: dict[str, list[float]] = {t: [] for t in entries}
+                        for entry in entries:  # warm-up: compile and first draw
+                            _timed_frame(renderer, settings, entry)
+                        for _ in range(plan["rounds"]):
+                            for entry in order.sample(list(entries), len(entries)):
+                                times[entry].append(_timed_frame(renderer, settings, entry))
+                        for technique in TECHNIQUES:
+                            iou, depth_error, iterations, normal_error = measured[technique]
+                            rows.append(
+                                Row(
+                                    f"{screen[0]}x{screen[1]}",
+                                    size,
+                                    shape,
+                                    angle,
+                                    technique,
+                                    steps,
+                                    statistics.median(times[technique]),
+                                    iterations,
+                                    iou,
+                                    depth_error,
+                                    normal_error,
+                                    statistics.median(times[FLOOR]),
+                                    statistics.median(times[ONE_READ]),
                                 )
-                            if (
-                                steps == 30
-                                and screen[0] >= 1024
-                                and size == 512
-                                and shape == "shapes"
-                                and angle == 60.0
-                            ):
-                                grid = {t: renderer.render(replace(settings, technique=t)).image for t in TECHNIQUES}
-                            progress.step(f"{shape} {size}² {screen[0]}x{screen[1]} {steps} steps {angle:g} deg")
+                            )
+                        if steps == 30 and screen[0] >= 1024 and size == 512 and shape == "shapes" and angle == 60.0:
+                            grid = {t: renderer.render(replace(settings, technique=t)).image for t in TECHNIQUES}
+                        progress.step(f"{shape} {size}² {screen[0]}x{screen[1]} {steps} steps {angle:g} deg")
         knob_rows(quick, log, knobs)
     except KeyboardInterrupt:
         interrupted = True

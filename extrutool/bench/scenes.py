@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..builtin import rasterize
+from extrutool.demo.builtin import rasterize
 
 #: A 5 x 7 block font for the bench's "text" maps (the paper's Table 1 has a text map).
 _GLYPHS = {

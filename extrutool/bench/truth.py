@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..camera import Camera
+from extrutool.core.camera import Camera
 
 
 @dataclass(frozen=True)

@@ -2,7 +2,7 @@
 
 Meshes of about 5,000 triangles (the issue's target size: an icosphere, a torus, a noisy rock
 and a long cylinder) plus one of about 20,000, unwrapped end to end by
-:func:`~extrutool.unwrap.unwrap_document` (child process start-up included) at three atlas
+:func:`~extrutool.unwrap.unwrap.unwrap_document` (child process start-up included) at three atlas
 resolutions, beside xatlas run in this process on the same mesh: the guard's price.
 """
 
@@ -21,11 +21,13 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import trimesh
-import xatlas
 
-from ..document import ELEMENT_ARRAY_BUFFER, empty_document, load_document
-from ..fileio import write_bytes_atomic
-from ..unwrap import UnwrapOptions, unwrap_document
+from extrutool.core.fileio import write_bytes_atomic
+from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+from extrutool.gltf.document import empty_document, load_document
+from extrutool.unwrap.options import DEFAULT_PADDING, UnwrapOptions
+from extrutool.unwrap.unwrap import unwrap_document
+from extrutool.unwrap.xatlas_worker import parametrize
 
 TARGET_S = 1.0  # a 5,000-triangle mesh, end to end
 
@@ -61,13 +63,10 @@ def _write(mesh: trimesh.Trimesh, path: Path) -> Path:
 
 
 def _in_process_s(mesh: trimesh.Trimesh, resolution: int) -> float:
+    """xatlas on ``mesh`` in this process, with the options the guarded unwrap gives its child."""
+    options = {"resolution": resolution, "padding": DEFAULT_PADDING, "texels_per_unit": 0.0}
     started = time.perf_counter()
-    atlas = xatlas.Atlas()
-    atlas.add_mesh(np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32))
-    pack = xatlas.PackOptions()
-    pack.resolution = resolution
-    pack.padding = 4
-    atlas.generate(xatlas.ChartOptions(), pack)
+    parametrize(np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.uint32), options)
     return time.perf_counter() - started
 
 

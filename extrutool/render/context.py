@@ -6,7 +6,7 @@ import os
 
 import moderngl
 
-from ..errors import ExtrutoolError
+from extrutool.core.errors import ExtrutoolError
 
 #: Debian packages that provide headless EGL with Mesa's software rasteriser (llvmpipe).
 MESA_EGL_PACKAGES = ("libegl1", "libgl1", "libegl-mesa0", "libgl1-mesa-dri")

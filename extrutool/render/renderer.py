@@ -1,4 +1,4 @@
-"""Headless preview: a :class:`~extrutool.gltf_io.Scene` and a camera in, RGBA pixels out.
+"""Headless preview: a :class:`~extrutool.gltf.scene.Scene` and a camera in, RGBA pixels out.
 
 A :class:`SceneRenderer` uploads a scene once (vertex buffers, map textures) and renders as
 many frames of it as asked (views, benchmark repeats); a frame's time covers its draw calls
@@ -8,39 +8,27 @@ only, never uploads or read-back.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+import weakref
 from dataclasses import dataclass, field, replace
 from types import TracebackType
 
 import moderngl
 import numpy as np
 
-from ..camera import Camera
-from ..extrusion_map import DISTANCE_SLACK
-from ..frames import split_at_mirror_seams, uv_derivatives
-from ..gltf_io import Primitive, Scene
-from ..material import ExtrusionMaterial
-from . import DEFAULT_REFINE_STEPS, DEFAULT_WALL_NORMALS, MAX_LIGHTS
-from .context import RenderEnvironmentError, get_context, park_framebuffer
-from .programs import ProgramCache, RenderFeatures
+from extrutool.baking.extrusion_map import DISTANCE_SLACK
+from extrutool.core.camera import Camera
+from extrutool.core.frames import split_at_mirror_seams, uv_derivatives
+from extrutool.gltf.extras import ExtrusionMaterial
+from extrutool.gltf.scene import Primitive, Scene
+from extrutool.render.context import RenderEnvironmentError, get_context, park_framebuffer
+from extrutool.render.features import MAX_LIGHTS, RenderFeatures
+from extrutool.render.options import RenderOptions
+from extrutool.render.programs import ProgramCache
 
 _VERTEX_FORMAT = ("3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv")
-_caches: dict[int, ProgramCache] = {}
-
-
-@dataclass(frozen=True)
-class RenderSettings:
-    """Per-frame settings: image size, camera, lights, and the optional effects and diagnostics."""
-
-    size: tuple[int, int]
-    camera: Camera
-    light_directions: tuple[tuple[float, float, float], ...]
-    debug_view: str | None = None
-    stats: bool = False
-    shadows: bool = False  # walls shadowed by the extrusion itself
-    refine_steps: int = DEFAULT_REFINE_STEPS  # bisection steps on each hit; 0 compiles refinement out
-    technique: str = "extrusion"  # one of TECHNIQUES
-    wall_normals: str = DEFAULT_WALL_NORMALS  # one of WALL_NORMALS
+# Programs belong to their context: a released context's cache goes with it, and a new context
+# never finds another's programs (an id() key could be reused by the next context).
+_caches: weakref.WeakKeyDictionary[moderngl.Context, ProgramCache] = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -54,9 +42,7 @@ class Frame:
     shadow_iterations: np.ndarray | None = None  # H x W shadow-march iterations, all lights together
 
 
-def features_for(
-    primitive: Primitive, settings: RenderSettings | None = None, *, others: bool = False
-) -> RenderFeatures:
+def features_for(primitive: Primitive, options: RenderOptions | None = None, *, others: bool = False) -> RenderFeatures:
     """The feature key a primitive's material (and the frame's effects and diagnostics) call for.
 
     ``others``: the scene has surfaces the extrusion can meet (other primitives, or this one's
@@ -64,15 +50,15 @@ def features_for(
     """
     frame = (
         RenderFeatures()
-        if settings is None
+        if options is None
         else RenderFeatures(
-            debug_view=settings.debug_view,
-            stats=settings.stats,
-            shadows=settings.shadows,
-            refine=settings.refine_steps,
-            technique=settings.technique,
-            lights=len(settings.light_directions),
-            wall_normals=settings.wall_normals,
+            debug_view=options.debug,
+            stats=options.stats,
+            shadows=options.shadows,
+            refine=options.refine_steps,
+            technique=options.technique,
+            lights=len(options.light) if options.light else 1,
+            wall_normals=options.wall_normals,
         )
     )
     frame = replace(frame, double_sided=primitive.double_sided)
@@ -101,10 +87,10 @@ def meets_other_surfaces(scene: Scene, primitive: Primitive) -> bool:
 
 
 def program_cache(ctx: moderngl.Context) -> ProgramCache:
-    key = id(ctx)
-    if key not in _caches:
-        _caches[key] = ProgramCache(ctx)
-    return _caches[key]
+    """The program cache of ``ctx``."""
+    if ctx not in _caches:
+        _caches[ctx] = ProgramCache(ctx)
+    return _caches[ctx]
 
 
 def _vertex_data(primitive: Primitive) -> tuple[bytes, bytes]:
@@ -135,7 +121,7 @@ class _Uploaded:
     ibo: moderngl.Buffer
     samplers: tuple[moderngl.Sampler, moderngl.Sampler] | None
     texture: moderngl.Texture | None
-    vertex_arrays: dict[tuple[str, RenderFeatures], moderngl.VertexArray] = field(default_factory=dict)
+    vertex_arrays: dict[moderngl.Program, moderngl.VertexArray] = field(default_factory=dict)
     relaxed: tuple[moderngl.Texture, moderngl.Sampler] | None = None  # made when relaxed cones are asked for
 
     def release(self) -> None:
@@ -212,7 +198,7 @@ class SceneRenderer:
 
     def _relaxed_cones(self, primitive: Primitive) -> tuple[moderngl.Texture, moderngl.Sampler]:
         """The relaxed cone map of a primitive's shape (baked once, on first use)."""
-        from ..cones import relaxed_cone_ratios
+        from extrutool.baking.cones import relaxed_cone_ratios
 
         pixels = primitive.map_pixels
         shape = pixels[..., 3] >= (128 if pixels.dtype == np.uint8 else 0.5)
@@ -235,28 +221,18 @@ class SceneRenderer:
             self._targets[key] = (framebuffer, [*attachments, depth])
         return self._targets[key][0]
 
-    def render(
-        self,
-        settings: RenderSettings,
-        *,
-        adjust: Callable[[RenderFeatures], RenderFeatures] | None = None,
-        fragment: str = "surface.frag",
-    ) -> Frame:
-        """One frame: the image, its draw time and (with ``stats``) per-pixel figures.
-
-        For benchmarks: ``adjust`` changes each primitive's feature key before its program is
-        chosen (to force a flag on a scene that does not need it), and ``fragment`` names
-        another fragment shader to draw with.
-        """
+    def render(self, options: RenderOptions) -> Frame:
+        """One frame: the image, its draw time and (with ``options.stats``) per-pixel figures."""
         if self._released:
             raise RuntimeError("this SceneRenderer was released")
         ctx = self.ctx
-        width, height = settings.size
-        camera = settings.camera.with_clip_planes(self.scene.bounds)
+        width, height = options.size
+        camera, light_directions = options.view(self.scene.bounds)
+        camera = camera.with_clip_planes(self.scene.bounds)
         view_projection = camera.view_projection(width / height).astype(np.float32)
-        lights = np.asarray(settings.light_directions, np.float64).reshape(-1, 3)
+        lights = np.asarray(light_directions, np.float64).reshape(-1, 3)
         lights = (lights / np.linalg.norm(lights, axis=1, keepdims=True)).astype(np.float32)
-        framebuffer = self._target(width, height, settings.stats)
+        framebuffer = self._target(width, height, options.stats)
         try:
             framebuffer.use()
             ctx.viewport = (0, 0, width, height)
@@ -264,11 +240,11 @@ class SceneRenderer:
             ctx.enable(moderngl.DEPTH_TEST)
             # Programs and vertex arrays first (compiling is not drawing); uniforms go just
             # before each draw, since primitives with one feature key share a program.
-            draws = [self._program_for(uploaded, settings, adjust, fragment) for uploaded in self._uploaded]
+            draws = [self._draw_for(uploaded, options) for uploaded in self._uploaded]
             ctx.finish()
             started = time.perf_counter()
             for uploaded, (program, vertex_array) in zip(self._uploaded, draws, strict=True):
-                self._set_uniforms(program, uploaded.primitive, settings, view_projection, camera, lights)
+                self._set_uniforms(program, uploaded.primitive, options, view_projection, camera, lights)
                 if uploaded.samplers is not None:
                     uploaded.samplers[0].use(location=0)
                     uploaded.samplers[1].use(location=1)
@@ -283,7 +259,7 @@ class SceneRenderer:
             ctx.finish()
             frame_ms = (time.perf_counter() - started) * 1000.0
             pixels = framebuffer.read(components=4, dtype="f1")
-            stats = framebuffer.read(components=4, dtype="f4", attachment=1) if settings.stats else None
+            stats = framebuffer.read(components=4, dtype="f4", attachment=1) if options.stats else None
             error = ctx.error
             if error != "GL_NO_ERROR":
                 raise RenderEnvironmentError(f"the OpenGL driver reported {error} while rendering")
@@ -296,36 +272,31 @@ class SceneRenderer:
         figures = np.ascontiguousarray(np.frombuffer(stats, np.float32).reshape(height, width, 4)[::-1])
         return Frame(image, frame_ms, figures[..., 0], figures[..., 1], figures[..., 2])
 
-    def _program_for(
-        self,
-        uploaded: _Uploaded,
-        settings: RenderSettings,
-        adjust: Callable[[RenderFeatures], RenderFeatures] | None,
-        fragment: str,
-    ) -> tuple[moderngl.Program, moderngl.VertexArray]:
+    def _draw_for(self, uploaded: _Uploaded, options: RenderOptions) -> tuple[moderngl.Program, moderngl.VertexArray]:
         """The primitive's program for this frame and its vertex array (made once per program)."""
-        features = features_for(uploaded.primitive, settings, others=uploaded.writes_depth)
-        if adjust is not None:
-            features = adjust(features).canonical()
+        features = features_for(uploaded.primitive, options, others=uploaded.writes_depth)
         if features.technique == "relaxed-cone" and uploaded.relaxed is None:
             uploaded.relaxed = self._relaxed_cones(uploaded.primitive)
-        program = self._programs.get(features, fragment)
-        key = (fragment, features)
-        if key not in uploaded.vertex_arrays:
-            uploaded.vertex_arrays[key] = self.ctx.vertex_array(
+        program = self._program(features)
+        if program not in uploaded.vertex_arrays:
+            uploaded.vertex_arrays[program] = self.ctx.vertex_array(
                 program,
                 [(uploaded.vbo, *_VERTEX_FORMAT)],
                 index_buffer=uploaded.ibo,
                 index_element_size=4,
                 skip_errors=True,
             )
-        return program, uploaded.vertex_arrays[key]
+        return program, uploaded.vertex_arrays[program]
+
+    def _program(self, features: RenderFeatures) -> moderngl.Program:
+        """The program a primitive with ``features`` is drawn with."""
+        return self._programs.get(features)
 
     @staticmethod
     def _set_uniforms(
         program: moderngl.Program,
         primitive: Primitive,
-        settings: RenderSettings,
+        options: RenderOptions,
         view_projection: np.ndarray,
         camera: Camera,
         lights: np.ndarray,
@@ -347,7 +318,7 @@ class SceneRenderer:
             _set(program, "u_map_size", (float(width), float(height)))
             _set(program, "u_max_distance", float(material.max_distance))
             _set(program, "u_depth", float(material.depth))
-            _set(program, "u_max_steps", int(material.max_steps))
+            _set(program, "u_max_steps", int(options.max_steps or material.max_steps))
             _set(program, "u_distance_slack", float(DISTANCE_SLACK[material.distance_method]))
             _set(program, "u_outward", float(material.outward))
             _set(program, "u_map_repeats", edges_repeat(material))
@@ -361,10 +332,10 @@ def edges_repeat(material: ExtrusionMaterial) -> bool:
     return bool(material.tileable or tuple(material.tiles) != (1.0, 1.0))
 
 
-def render_frame(scene: Scene, settings: RenderSettings) -> Frame:
+def render_frame(scene: Scene, options: RenderOptions) -> Frame:
     """Upload ``scene``, render one frame of it and free it again."""
     with SceneRenderer(scene) as renderer:
-        return renderer.render(settings)
+        return renderer.render(options)
 
 
 def _set(program: moderngl.Program, name: str, value: object) -> None:

@@ -18,8 +18,8 @@ import numpy as np
 import pygltflib
 
 import extrutool
-from extrutool import builtin
-from extrutool.images import encode_image, write_image
+from extrutool.core.images import encode_image, write_image
+from extrutool.demo import builtin
 
 HERE = Path(__file__).parent
 GOOD, BAD, HOSTILE = HERE / "good", HERE / "bad", HERE / "hostile"
@@ -375,34 +375,38 @@ def hostile_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
             "view-past-buffer.glb": _edit_glb_json(glb, _view_past_buffer),
             "lying-accessor-count.glb": _glb_variant(asset, _lying_count),
         }
-    return lies | {
-        "buffer-traversal.gltf": _as_gltf(glb, buffer_uri="../good/quad.glb"),
-        "buffer-deep-traversal.gltf": _as_gltf(glb, buffer_uri="../../../../../../../../etc/passwd"),
-        "buffer-absolute.gltf": _as_gltf(glb, buffer_uri="/etc/passwd"),
-        "buffer-file-scheme.gltf": _as_gltf(glb, buffer_uri="file:///etc/passwd"),
-        "buffer-http.gltf": _as_gltf(glb, buffer_uri="http://example.invalid/quad.bin"),
-        "buffer-https.gltf": _as_gltf(glb, buffer_uri="https://example.invalid/quad.bin"),
-        "buffer-unc.gltf": _as_gltf(glb, buffer_uri="//example.invalid/share/quad.bin"),
-        "buffer-drive.gltf": _as_gltf(glb, buffer_uri="C:\\Windows\\quad.bin"),
-        "buffer-encoded-traversal.gltf": _as_gltf(glb, buffer_uri="%2e%2e/good/quad.glb"),
-        "image-traversal.gltf": _as_gltf(glb, image_uri="../good/map.png"),
-        "image-ftp.gltf": _as_gltf(glb, image_uri="ftp://example.invalid/map.png"),
-        "image-symlink-escape.gltf": _as_gltf(glb, image_uri="escape.png"),
-        "huge-map-image.glb": _glb_with_map_image(glb, png_chunks(100_000, 100_000, colour_type=6)),
-        "huge-map-jpeg.glb": _glb_with_map_image(glb, _jpeg_declaring(60_000, 60_000)),
-        "huge-declared.jpg": _jpeg_declaring(60_000, 60_000),
-        "huge-declared.exr": _exr_declaring(100_000, 100_000),
-        "huge-declared.tif": _tiff_declaring(100_000, 100_000),
-        "lying-chunk-length.glb": _lying_chunk(glb),
-        "zeros-position.glb": _edit_glb_json(glb, _zeros_position),
-        "zeros-with-sparse.glb": _edit_glb_json(glb, _zeros_with_sparse),
-        "sparse-without-values.glb": _edit_glb_json(glb, _sparse_without_values),
-        "tiny-stride.glb": _edit_glb_json(glb, _tiny_stride),
-        "many-views.glb": _edit_glb_json(glb, _many_views),
-        "buffer-nul.gltf": _as_gltf(glb, buffer_uri="quad%00.bin"),
-        "buffer-long-uri.gltf": _as_gltf(glb, buffer_uri="a/" * 3000 + "quad.bin"),
-        "many-nodes.gltf": json.dumps({"asset": {"version": "2.0"}, "nodes": [{}] * 150_000}).encode(),
-    } | _obj_with_texture(good)
+    return (
+        lies
+        | {
+            "buffer-traversal.gltf": _as_gltf(glb, buffer_uri="../good/quad.glb"),
+            "buffer-deep-traversal.gltf": _as_gltf(glb, buffer_uri="../../../../../../../../etc/passwd"),
+            "buffer-absolute.gltf": _as_gltf(glb, buffer_uri="/etc/passwd"),
+            "buffer-file-scheme.gltf": _as_gltf(glb, buffer_uri="file:///etc/passwd"),
+            "buffer-http.gltf": _as_gltf(glb, buffer_uri="http://example.invalid/quad.bin"),
+            "buffer-https.gltf": _as_gltf(glb, buffer_uri="https://example.invalid/quad.bin"),
+            "buffer-unc.gltf": _as_gltf(glb, buffer_uri="//example.invalid/share/quad.bin"),
+            "buffer-drive.gltf": _as_gltf(glb, buffer_uri="C:\\Windows\\quad.bin"),
+            "buffer-encoded-traversal.gltf": _as_gltf(glb, buffer_uri="%2e%2e/good/quad.glb"),
+            "image-traversal.gltf": _as_gltf(glb, image_uri="../good/map.png"),
+            "image-ftp.gltf": _as_gltf(glb, image_uri="ftp://example.invalid/map.png"),
+            "image-symlink-escape.gltf": _as_gltf(glb, image_uri="escape.png"),
+            "huge-map-image.glb": _glb_with_map_image(glb, png_chunks(100_000, 100_000, colour_type=6)),
+            "huge-map-jpeg.glb": _glb_with_map_image(glb, _jpeg_declaring(60_000, 60_000)),
+            "huge-declared.jpg": _jpeg_declaring(60_000, 60_000),
+            "huge-declared.exr": _exr_declaring(100_000, 100_000),
+            "huge-declared.tif": _tiff_declaring(100_000, 100_000),
+            "lying-chunk-length.glb": _lying_chunk(glb),
+            "zeros-position.glb": _edit_glb_json(glb, _zeros_position),
+            "zeros-with-sparse.glb": _edit_glb_json(glb, _zeros_with_sparse),
+            "sparse-without-values.glb": _edit_glb_json(glb, _sparse_without_values),
+            "tiny-stride.glb": _edit_glb_json(glb, _tiny_stride),
+            "many-views.glb": _edit_glb_json(glb, _many_views),
+            "buffer-nul.gltf": _as_gltf(glb, buffer_uri="quad%00.bin"),
+            "buffer-long-uri.gltf": _as_gltf(glb, buffer_uri="a/" * 3000 + "quad.bin"),
+            "many-nodes.gltf": json.dumps({"asset": {"version": "2.0"}, "nodes": [{}] * 150_000}).encode(),
+        }
+        | _obj_with_texture(good)
+    )
 
 
 #: Symbolic links in the hostile corpus: name -> where it points (out of its folder).

@@ -1,0 +1,1 @@
+"""Apply: an extrusion map and a mesh (or glTF asset) in, an extruded glTF asset out."""

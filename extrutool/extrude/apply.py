@@ -1,0 +1,229 @@
+"""Apply: an extrusion map and a mesh with UVs in, an asset ready to write as glTF out.
+
+A mesh given as a file is kept whole (:mod:`extrutool.gltf.document`): its nodes, materials,
+textures, extras and animations pass through, and only the targeted materials change. Meshes
+built in memory (:class:`~extrutool.gltf.mesh.SurfaceMesh`) become a document of their own first.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import os
+import pickle
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from extrutool.baking.atlas import MapAtlas, atlas_from_image, is_atlas_metadata
+from extrutool.baking.extrusion_map import ExtrusionMap, map_from_rgba
+from extrutool.core.errors import InputError, UsageError
+from extrutool.core.fileio import write_bytes_atomic
+from extrutool.core.march import DEFAULT_MAX_STEPS
+from extrutool.gltf.attach import attach_extrusion
+from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+from extrutool.gltf.document import Document, empty_document, load_document, triangle_primitives
+from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial
+from extrutool.gltf.mesh import SurfaceMesh
+from extrutool.gltf.nodes import scene_nodes
+from extrutool.unwrap.options import UnwrapOptions
+from extrutool.unwrap.unwrap import unwrap_document
+
+
+@dataclass(frozen=True)
+class ExtrudedAsset:
+    """What ``apply`` produces: a document and the extrusion its materials get, ready to write."""
+
+    document: Document
+    extrusion_map: ExtrusionMap | MapAtlas
+    material: ExtrusionMaterial
+    base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR
+    double_sided: bool = False
+    name: str = "extrusion"
+    materials: tuple[str, ...] | dict[str, str] | None = None  # names to extrude (atlas: name -> tile); None: all
+    normal_map: bool = True  # the fallback normal map (with TANGENT) for viewers without extrutool
+    # The last encoding (asset_to_glb), under a digest of everything it was made from. Encoding
+    # costs most of a preview (the map's PNGs), and apply encodes once to check, so it is kept;
+    # but ``document`` (and the map's arrays) can change in place, so a digest of the contents,
+    # not the object, says whether it still holds. init=False: dataclasses.replace starts empty.
+    _encoded: dict[bytes, bytes] = field(default_factory=dict, init=False, repr=False, compare=False)
+
+
+def document_from_meshes(meshes: Sequence[SurfaceMesh]) -> Document:
+    """A document with one node and one primitive (no material) per mesh."""
+    document = empty_document()
+    gltf = document.gltf
+    for mesh in meshes:
+        attributes = pygltflib.Attributes(
+            POSITION=document.add_accessor(mesh.positions.astype(np.float32), bounds=True),
+            NORMAL=document.add_accessor(mesh.normals.astype(np.float32)),
+            TEXCOORD_0=document.add_accessor(mesh.uvs.astype(np.float32)),
+        )
+        indices = document.add_accessor(mesh.indices.reshape(-1).astype(np.uint32), target=ELEMENT_ARRAY_BUFFER)
+        gltf.meshes.append(
+            pygltflib.Mesh(name=mesh.name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices)])
+        )
+        gltf.nodes.append(pygltflib.Node(mesh=len(gltf.meshes) - 1, name=mesh.name))
+        gltf.scenes[0].nodes.append(len(gltf.nodes) - 1)
+    return document
+
+
+def asset_to_glb(asset: ExtrudedAsset) -> bytes:
+    """Serialise ``asset`` as one binary glTF 2.0 file (the asset itself is left unchanged).
+
+    The bytes are those of the asset as it is now: an edit to its document since ``apply``, or a
+    ``dataclasses.replace`` copy with other fields, is encoded afresh; an unchanged asset is not
+    encoded twice (so its warnings, too, come once)."""
+    key = _contents_digest(asset)
+    if key is not None and key in asset._encoded:
+        return asset._encoded[key]
+    document = Document(copy.deepcopy(asset.document.gltf), bytearray(asset.document.blob), asset.document.origin)
+    attach_extrusion(
+        document,
+        asset.extrusion_map,
+        asset.material,
+        materials=asset.materials,
+        base_color=asset.base_color,
+        double_sided=asset.double_sided,
+        name=asset.name,
+        with_normal_map=asset.normal_map,
+    )
+    glb = document.to_glb()
+    if key is not None:
+        asset._encoded.clear()  # one encoding kept: an edited asset's earlier bytes are of no use
+        asset._encoded[key] = glb
+    return glb
+
+
+def _contents_digest(asset: ExtrudedAsset) -> bytes | None:
+    """A digest of every input of :func:`asset_to_glb` as it is now (None when some part, such
+    as an object put into extras, cannot be pickled: then the asset is encoded every time).
+    Pickling copies everything deepcopy would, so any change to the contents changes it; at
+    worst an equal asset pickled differently misses. Costs about 5% of an encoding."""
+    try:
+        state = pickle.dumps(
+            (
+                asset.document.gltf,
+                str(asset.document.origin),
+                asset.extrusion_map,
+                asset.material,
+                asset.base_color,
+                asset.double_sided,
+                asset.name,
+                asset.materials,
+                asset.normal_map,
+            ),
+            protocol=pickle.HIGHEST_PROTOCOL,
+        )
+    except Exception:  # pickle raises many types (PicklingError, TypeError, AttributeError)
+        return None
+    digest = hashlib.blake2b(state, digest_size=32)
+    digest.update(asset.document.blob)  # the largest part, hashed in place rather than pickled
+    return digest.digest()
+
+
+def save_asset(asset: ExtrudedAsset, path: str | os.PathLike[str]) -> Path:
+    """Write ``asset`` to ``path`` (.glb) atomically."""
+    return write_bytes_atomic(path, asset_to_glb(asset))
+
+
+def load_any_map(path: str | os.PathLike[str]) -> ExtrusionMap | MapAtlas:
+    """A map file, or an atlas of several (``bake`` with several shapes), read as what it is."""
+    from extrutool.core.images import read_image
+
+    image = read_image(path)
+    if is_atlas_metadata(image.metadata):
+        return atlas_from_image(image.pixels, image.metadata, path, image.bits)
+    return map_from_rgba(image.pixels, image.metadata, path, image.bits)
+
+
+def apply(
+    mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str],
+    extrusion_map: ExtrusionMap | MapAtlas | str | os.PathLike[str],
+    *,
+    depth: float,
+    tiles: tuple[float, float] = (1.0, 1.0),
+    max_steps: int = DEFAULT_MAX_STEPS,
+    outward: float = 0.0,
+    base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR,
+    double_sided: bool = False,
+    materials: Sequence[str] | Mapping[str, str] | None = None,
+    uv_set: int = 0,
+    unwrap: UnwrapOptions | None = None,
+    normal_map: bool = True,
+    name: str = "extrusion",
+) -> ExtrudedAsset:
+    """Give ``mesh``'s materials the extrusion made from ``extrusion_map``.
+
+    ``depth`` is in scene units (metres). ``tiles`` repeats the map (u, v) times over the unit
+    UV square. ``outward`` (texels, paper section 4.3) moves the walls out to the level set at
+    that distance from the shape, rounding its convex corners. ``double_sided`` (glTF's
+    ``doubleSided``) draws back faces as well, each with its own extrusion going into the
+    surface from that side (as a double-sided normal map flips for the back). ``materials``
+    names the materials to extrude (default: all, and primitives without a material, which get
+    one with ``base_color``); with an atlas (:class:`~extrutool.baking.atlas.MapAtlas`) it maps each
+    material's name to its tile. ``uv_set`` is the TEXCOORD set the map uses. ``unwrap`` first
+    unwraps the mesh with xatlas (:func:`~extrutool.unwrap.unwrap.unwrap_document`) and uses the atlas.
+    ``normal_map`` adds the fallback normal map for plain viewers (and TANGENT where missing).
+    A path is read with :func:`~extrutool.gltf.document.load_document`, a map path with
+    :func:`~extrutool.baking.extrusion_map.load_map`.
+    """
+    if len(base_color) != 4 or not all(0.0 <= float(c) <= 1.0 for c in base_color):
+        raise UsageError(f"base colour must be 4 components (RGBA) in [0, 1], got {tuple(base_color)}")
+    if not isinstance(uv_set, int) or not 0 <= uv_set <= 7:
+        raise UsageError(f"UV set must be 0 to 7, got {uv_set!r}")
+    document = _document(mesh)
+    emap = extrusion_map if isinstance(extrusion_map, (ExtrusionMap, MapAtlas)) else load_any_map(extrusion_map)
+    first = next(iter(emap.maps.values())) if isinstance(emap, MapAtlas) else emap
+    if unwrap is not None:
+        sets = {done.uv_set for done in unwrap_document(document, unwrap)}
+        if len(sets) > 1:
+            raise UsageError(
+                f"the atlas lands in different UV sets ({', '.join(sorted(sets))}) because the primitives have "
+                "different numbers of them: unwrap first with 'extrutool unwrap --replace-uvs'",
+                document.origin,
+            )
+        uv_set = int(sets.pop().split("_")[1])
+    material = ExtrusionMaterial(  # an atlas's tiles each get their own map's fields when attached
+        depth=float(depth),
+        max_distance=first.max_distance,
+        map_size=first.size,
+        tiles=(float(tiles[0]), float(tiles[1])),
+        tileable=first.tileable,
+        max_steps=int(max_steps),
+        distance_method=first.distance_method,
+        tex_coord=uv_set,
+        outward=float(outward),
+    )
+    asset = ExtrudedAsset(
+        document=document,
+        extrusion_map=emap,
+        material=material,
+        base_color=tuple(base_color),
+        double_sided=bool(double_sided),
+        name=name,
+        materials=None
+        if materials is None
+        else dict(materials)
+        if isinstance(materials, Mapping)
+        else tuple(materials),
+        normal_map=bool(normal_map),
+    )
+    asset_to_glb(asset)  # every check (names, UV sets) now, not when the asset is written
+    return asset
+
+
+def _document(mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str]) -> Document:
+    if isinstance(mesh, SurfaceMesh):
+        return document_from_meshes([mesh])
+    if isinstance(mesh, (str, os.PathLike)):
+        document = load_document(mesh)
+        if not triangle_primitives(document):
+            raise InputError("mesh has no triangles", document.origin)
+        for _ in scene_nodes(document.reader()):  # the node tree and transforms, checked now
+            pass
+        return document
+    return document_from_meshes(list(mesh))

@@ -1,0 +1,257 @@
+"""Attach the extrusion material to a document's materials, keeping everything else.
+
+Each targeted material gets the extrusion parameters in ``extras["extrutool"]`` (its other
+extras kept), the extrusion map as a texture, and the fallback for plain viewers: the shape as
+its alpha mask (when it has no base colour texture of its own) and the baked normal map (when
+it has none), both repeated like the extrusion through ``KHR_texture_transform``. Primitives
+drawn with a targeted material get NORMAL and TANGENT when they lack them, since a normal map
+needs a tangent frame.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pygltflib
+
+from extrutool.baking.atlas import MapAtlas
+from extrutool.baking.extrusion_map import ExtrusionMap
+from extrutool.core.errors import ExtrutoolWarning, InputError, UsageError
+from extrutool.core.frames import vertex_tangents
+from extrutool.gltf.constants import LINEAR, LINEAR_MIPMAP_LINEAR, NEAREST, REPEAT, TEXTURE_TRANSFORM
+from extrutool.gltf.document import Document, primitive_indices, triangle_primitives
+from extrutool.gltf.extras import DEFAULT_BASE_COLOR, EXTRAS_KEY, ExtrusionMaterial
+from extrutool.gltf.fallback import normal_map, shape_mask
+from extrutool.gltf.mesh import vertex_normals
+
+
+@dataclass(frozen=True)
+class Attached:
+    """Which materials now carry the extrusion (by index), and the extrusion map's texture."""
+
+    materials: tuple[int, ...]
+    map_texture: int
+
+
+def _texture(document: Document, image: int, sampler: int, name: str) -> int:
+    document.gltf.textures.append(pygltflib.Texture(sampler=sampler, source=image, name=name))
+    return len(document.gltf.textures) - 1
+
+
+def _texture_info(document: Document, cls, index: int, tex_coord: int, transform: dict | None):
+    info = cls(index=index, texCoord=tex_coord)
+    if transform:
+        info.extensions = {TEXTURE_TRANSFORM: transform}
+        document.use_extension(TEXTURE_TRANSFORM)
+    return info
+
+
+def _targets(document: Document, names: Sequence[str] | None) -> tuple[dict[int, str | None], bool]:
+    """Material index -> the name it was chosen by (None: all chosen), and whether primitives
+    without a material are included."""
+    materials = document.gltf.materials
+    if names is None:
+        return {index: None for index in range(len(materials))}, True
+    by_name: dict[str, list[int]] = {}
+    for index, material in enumerate(materials):
+        by_name.setdefault(material.name or "", []).append(index)
+    chosen: dict[int, str | None] = {}
+    for name in names:
+        if name not in by_name:
+            available = ", ".join(sorted(repr(n) for n in by_name if n)) or "none with names"
+            raise UsageError(f"no material named {name!r} (the asset has {available})", document.origin)
+        chosen.update({index: name for index in by_name[name]})
+    return chosen, False
+
+
+@dataclass(frozen=True)
+class _Images:
+    """The three images every extruded material shares, and how a material finds its part."""
+
+    extrusion: np.ndarray
+    metadata: dict[str, str]
+    mask: np.ndarray
+    normals: np.ndarray | None
+
+
+def _plan(
+    extrusion_map: ExtrusionMap | MapAtlas,
+    material: ExtrusionMaterial,
+    materials: Sequence[str] | Mapping[str, str] | None,
+    with_normal_map: bool,
+    origin,
+) -> tuple[_Images, Sequence[str] | None, dict[str | None, tuple[ExtrusionMaterial, dict | None]]]:
+    """The images, the material names to target, and per name (None: every target) the
+    extrusion parameters and the KHR_texture_transform of its fallback textures."""
+    tiles = (float(material.tiles[0]), float(material.tiles[1]))
+    if isinstance(extrusion_map, ExtrusionMap):
+        if isinstance(materials, Mapping):
+            raise UsageError("material=tile assignments need an atlas map (bake several shapes into one)", origin)
+        images = _Images(
+            extrusion_map.to_rgba(8),
+            extrusion_map.metadata(),
+            shape_mask(extrusion_map),
+            normal_map(extrusion_map) if with_normal_map else None,
+        )
+        transform = {"scale": list(tiles)} if tiles != (1.0, 1.0) else None
+        return images, materials, {None: (material, transform)}
+    atlas = extrusion_map
+    if not isinstance(materials, Mapping) or not materials:
+        raise UsageError(
+            f"an atlas holds {len(atlas.maps)} maps ({', '.join(atlas.maps)}): give each material its tile "
+            "(apply --material NAME=TILE)",
+            origin,
+        )
+    if tiles != (1.0, 1.0):
+        raise UsageError(
+            "an atlas tile cannot repeat (--tiles): plain viewers' texture transforms repeat the "
+            "whole atlas; bake the map on its own to tile it",
+            origin,
+        )
+    plan = {}
+    for material_name, tile in materials.items():
+        if tile not in atlas.maps:
+            raise UsageError(f"the atlas has no tile {tile!r} (it has {', '.join(atlas.maps)})", origin)
+        emap = atlas.maps[tile]
+        offset, scale = atlas.transform(tile)
+        per_tile = replace(
+            material,
+            max_distance=emap.max_distance,
+            map_size=emap.size,
+            tileable=emap.tileable,
+            distance_method=emap.distance_method,
+            map_region=atlas.regions[tile],
+        )
+        plan[material_name] = (per_tile, {"offset": offset, "scale": scale})
+    images = _Images(
+        atlas.rgba(8),
+        atlas.metadata(),
+        atlas.pack({name: shape_mask(emap) for name, emap in atlas.maps.items()}),
+        atlas.pack({name: normal_map(emap) for name, emap in atlas.maps.items()}) if with_normal_map else None,
+    )
+    return images, list(materials), plan
+
+
+def attach_extrusion(
+    document: Document,
+    extrusion_map: ExtrusionMap | MapAtlas,
+    material: ExtrusionMaterial,
+    *,
+    materials: Sequence[str] | Mapping[str, str] | None = None,
+    base_color: tuple[float, float, float, float] = DEFAULT_BASE_COLOR,
+    double_sided: bool = False,
+    name: str = "extrusion",
+    with_normal_map: bool = True,
+) -> Attached:
+    """Give the named ``materials`` (default: every material, and primitives without one) the
+    extrusion; modifies ``document`` in place. With an atlas, ``materials`` maps each material
+    name to its tile, and every material addresses its tile of the one shared texture.
+    ``with_normal_map``: add the fallback normal map (and the TANGENT it needs); without it
+    plain viewers see the shape mask alone."""
+    gltf = document.gltf
+    images, names, plan = _plan(extrusion_map, material, materials, with_normal_map, document.origin)
+    targets, bare_primitives = _targets(document, names)
+    primitives = triangle_primitives(document)
+    drawn = [p for _, _, p in primitives if (p.material in targets) or (p.material is None and bare_primitives)]
+    drawn_ids = {id(p) for p in drawn}
+    if not drawn:
+        raise UsageError("no triangle primitive uses the chosen material(s)", document.origin)
+    tex_coord = material.tex_coord
+    for mesh_index, number, primitive in primitives:
+        if id(primitive) in drawn_ids and getattr(primitive.attributes, f"TEXCOORD_{tex_coord}", None) is None:
+            raise InputError(
+                f"primitive {gltf.meshes[mesh_index].name or mesh_index}/{number} has no TEXCOORD_{tex_coord}; "
+                "unwrap it first ('extrutool unwrap', or 'apply --unwrap')",
+                document.origin,
+            )
+
+    for filters in ((LINEAR, LINEAR_MIPMAP_LINEAR), (NEAREST, NEAREST)):
+        gltf.samplers.append(pygltflib.Sampler(magFilter=filters[0], minFilter=filters[1], wrapS=REPEAT, wrapT=REPEAT))
+    smooth, exact = len(gltf.samplers) - 2, len(gltf.samplers) - 1
+    map_texture = _texture(
+        document, document.add_png(images.extrusion, "extrusion map", images.metadata), exact, "extrusion map"
+    )
+    mask_texture = _texture(document, document.add_png(images.mask, "shape mask"), smooth, "shape mask")
+    normal_texture = None
+    if images.normals is not None:
+        normal_texture = _texture(document, document.add_png(images.normals, "shape normals"), smooth, "shape normals")
+
+    if bare_primitives and any(p.material is None for p in drawn):
+        gltf.materials.append(
+            pygltflib.Material(
+                name=name,
+                pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+                    baseColorFactor=list(base_color), metallicFactor=0.0, roughnessFactor=0.8
+                ),
+            )
+        )
+        new_index = len(gltf.materials) - 1
+        targets[new_index] = None
+        for primitive in drawn:
+            if primitive.material is None:
+                primitive.material = new_index
+    with_our_normals: set[int] = set()
+    for index, chosen_by in sorted(targets.items()):
+        extrusion, transform = plan[chosen_by] if chosen_by in plan else plan[None]
+        target = gltf.materials[index]
+        label = target.name or f"#{index}"
+        if target.extras is None or target.extras == {}:
+            target.extras = {}
+        if not isinstance(target.extras, dict):
+            raise InputError(
+                f"material {label}: its extras are not a JSON object; cannot add extrutool's", document.origin
+            )
+        target.extras = {**target.extras, EXTRAS_KEY: extrusion.to_extras(map_texture_index=map_texture)}
+        pbr = target.pbrMetallicRoughness or pygltflib.PbrMetallicRoughness()
+        target.pbrMetallicRoughness = pbr
+        if pbr.baseColorTexture is None:
+            pbr.baseColorTexture = _texture_info(document, pygltflib.TextureInfo, mask_texture, tex_coord, transform)
+            target.alphaMode, target.alphaCutoff = "MASK", 0.5
+        else:
+            warnings.warn(
+                f"{document.origin}: material {label} keeps its base colour texture: plain viewers show no shape mask",
+                ExtrutoolWarning,
+                stacklevel=2,
+            )
+        if normal_texture is None:
+            pass
+        elif target.normalTexture is None:
+            target.normalTexture = _texture_info(
+                document, pygltflib.NormalMaterialTexture, normal_texture, tex_coord, transform
+            )
+            with_our_normals.add(index)
+        else:
+            warnings.warn(
+                f"{document.origin}: material {label} keeps its own normal map instead of the shapes' relief",
+                ExtrutoolWarning,
+                stacklevel=2,
+            )
+        if double_sided:
+            target.doubleSided = True
+    for mesh_index, number, primitive in primitives:
+        if primitive.material in with_our_normals:
+            _add_frame(document, primitive, f"{gltf.meshes[mesh_index].name or mesh_index}/{number}", tex_coord)
+    return Attached(tuple(sorted(targets)), map_texture)
+
+
+def _add_frame(document: Document, primitive: pygltflib.Primitive, name: str, tex_coord: int) -> None:
+    """NORMAL where missing, and TANGENT for the normal map's UV set: where missing, or made
+    again when the map reads another set than TEXCOORD_0 (which existing tangents follow)."""
+    attributes = primitive.attributes
+    if attributes.NORMAL is not None and attributes.TANGENT is not None and tex_coord == 0:
+        return
+    positions = document.read(attributes.POSITION, ("VEC3",)).astype(np.float64)
+    indices = primitive_indices(document, primitive, name)
+    if attributes.NORMAL is None:
+        normals = vertex_normals(positions.astype(np.float32), indices)
+        attributes.NORMAL = document.add_accessor(normals.astype(np.float32))
+    else:
+        normals = document.reader().accessor(attributes.NORMAL, ("VEC3",)).astype(np.float64)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
+    uvs = document.reader().accessor(getattr(attributes, f"TEXCOORD_{tex_coord}"), ("VEC2",)).astype(np.float64)
+    if len(normals) != len(positions) or len(uvs) != len(positions):
+        raise InputError(f"primitive {name} has attributes of different lengths", document.origin)
+    attributes.TANGENT = document.add_accessor(vertex_tangents(positions, normals, uvs, indices))

@@ -1,0 +1,55 @@
+"""Checks an asset passes before a command rewrites it, and the triangle budget every reader keeps."""
+
+from __future__ import annotations
+
+import pygltflib
+
+from extrutool.core import limits
+from extrutool.core.images import check_image_bytes
+from extrutool.gltf.extras import material_from_extras
+from extrutool.gltf.nodes import primitive_mesh, scene_nodes
+from extrutool.gltf.reader import GltfReader
+
+
+def check_triangle_budget(reader: GltfReader, primitives: list[pygltflib.Primitive]) -> None:
+    """Refuse, from the accessor counts the file declares and before decoding any, an asset of
+    more triangles than the limit (each instance of a mesh counts)."""
+    declared = 0
+    for primitive in primitives:
+        if primitive.mode not in (None, 4) or primitive.attributes is None:
+            continue
+        source = primitive.indices if primitive.indices is not None else primitive.attributes.POSITION
+        if source is not None:
+            declared += (reader.item(reader.gltf.accessors, source, "accessor").count or 0) // 3
+    allowed = limits.current().triangles
+    if declared > allowed:
+        raise reader.fail(
+            f"asset declares {declared:,} triangles, over the limit of {allowed:,} (raise it with --max-triangles)"
+        )
+
+
+def check_asset_input(reader: GltfReader) -> None:
+    """The checks :func:`load_scene` makes, for commands that rewrite an asset (apply, unwrap),
+    over everything they rewrite: every triangle primitive of every mesh decodes (accessors
+    within their buffers, indices within the vertices, finite positions), the scene's node
+    hierarchy is sound, every material's extrutool extras parse (a newer schema is refused
+    rather than overwritten), and there is something to work on."""
+    gltf = reader.gltf
+    for index, material in enumerate(gltf.materials or []):
+        material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
+    for _ in scene_nodes(reader):
+        pass  # transforms and hierarchy (no cycles, no shared children)
+    for index in range(len(gltf.images or [])):  # carried into the output: readable, within limits
+        data = reader.image_bytes(index)
+        # PNG and JPEG, the formats glTF's core allows, are checked; others (KTX2, WebP through
+        # extensions) pass through as they are, never decoded here, bounded by the file limit.
+        if data[:8] == b"\x89PNG\r\n\x1a\n" or data[:3] == b"\xff\xd8\xff":
+            check_image_bytes(data, reader.origin, f"image {index}")
+    check_triangle_budget(reader, [primitive for mesh in gltf.meshes or [] for primitive in mesh.primitives])
+    triangles = 0
+    for index, mesh in enumerate(gltf.meshes or []):
+        for number, primitive in enumerate(mesh.primitives):
+            if primitive.mode in (None, 4):
+                triangles += len(primitive_mesh(reader, primitive, None, f"{mesh.name or index}/{number}").indices)
+    if not triangles:
+        raise reader.fail("asset has no triangles")

@@ -1,0 +1,462 @@
+"""glTF documents as they arrive, kept whole: the input side of ``unwrap`` and ``apply``.
+
+Any input (.glb, .gltf with embedded or external buffers and images, or .obj/.ply/.stl through
+trimesh) becomes one :class:`Document`: the parsed glTF with every bufferView and image moved
+into a single binary buffer, so steps can read accessors and append new data, and the result
+is written as one self-contained .glb. Nodes, materials, textures, extras, animations and
+skins are left exactly as they were; only what a step changes is touched.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from extrutool._version import __version__
+from extrutool.core.errors import InputError, UsageError
+from extrutool.core.fileio import readable_file, write_bytes_atomic
+from extrutool.core.images import check_image_header, encode_image
+from extrutool.gltf.checks import check_asset_input
+from extrutool.gltf.constants import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, SUPPORTED_REQUIRED_EXTENSIONS
+from extrutool.gltf.mesh import checked_arrays, given_normals, load_trimesh_scene, vertex_normals
+from extrutool.gltf.reader import GltfReader, read_gltf_file
+
+GLTF_SUFFIXES = (".glb", ".gltf")
+MESH_FILE_SUFFIXES = (".obj", ".ply", ".stl")
+INPUT_SUFFIXES = GLTF_SUFFIXES + MESH_FILE_SUFFIXES
+
+_COMPONENT_TYPES = {
+    np.dtype(np.int8): 5120,
+    np.dtype(np.uint8): 5121,
+    np.dtype(np.int16): 5122,
+    np.dtype(np.uint16): 5123,
+    np.dtype(np.uint32): 5125,
+    np.dtype(np.float32): 5126,
+}
+_KINDS = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
+_ALL_TYPES = ("SCALAR", "VEC2", "VEC3", "VEC4", "MAT2", "MAT3", "MAT4")
+
+
+@dataclass
+class Document:
+    """A glTF whose bufferViews all live in buffer 0, ``blob``; images are bufferViews too."""
+
+    gltf: pygltflib.GLTF2
+    blob: bytearray
+    origin: Path
+    _reader: GltfReader | None = field(default=None, repr=False)
+
+    def reader(self) -> GltfReader:
+        """Bounds-checked reads of the current contents."""
+        if self._reader is None:
+            self.gltf.buffers[0].byteLength = len(self.blob)
+            self._reader = GltfReader(self.gltf, self.origin, bytes(self.blob))
+        return self._reader
+
+    def read(self, accessor: int, expect: tuple[str, ...] = _ALL_TYPES) -> np.ndarray:
+        """Accessor ``accessor`` as an (N, width) array in its stored component type (normalised
+        integers stay integers here)."""
+        info = self.reader().item(self.gltf.accessors, accessor, "accessor")
+        normalized, info.normalized = info.normalized, False
+        try:
+            return self.reader().accessor(accessor, expect)
+        finally:
+            info.normalized = normalized
+
+    def add_view(self, data: bytes, target: int | None = None) -> int:
+        """Append ``data`` as a new bufferView (4-byte aligned) and return its index."""
+        self.blob.extend(b"\0" * (-len(self.blob) % 4))
+        self.gltf.bufferViews.append(
+            pygltflib.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target)
+        )
+        self.blob.extend(data)
+        self._reader = None
+        return len(self.gltf.bufferViews) - 1
+
+    def add_accessor(
+        self,
+        values: np.ndarray,
+        *,
+        target: int | None = ARRAY_BUFFER,
+        normalized: bool = False,
+        bounds: bool = False,
+        kind: str | None = None,
+    ) -> int:
+        """Append ``values`` ((N,) or (N, width), a glTF component dtype) as a new accessor."""
+        columns = values.reshape(len(values), -1)
+        component = _COMPONENT_TYPES.get(values.dtype)
+        if component is None:
+            raise ValueError(f"no glTF component type for {values.dtype}")
+        kind = kind or ("SCALAR" if values.ndim == 1 else _KINDS[columns.shape[1]])
+        element = columns.shape[1] * values.dtype.itemsize
+        if target == ARRAY_BUFFER and element % 4:
+            # Vertex attribute elements must start on 4-byte boundaries: pad each one.
+            stride = element + (-element % 4)
+            padded = np.zeros((len(values), stride), np.uint8)
+            padded[:, :element] = np.ascontiguousarray(columns).view(np.uint8).reshape(len(values), element)
+            view = self.add_view(padded.tobytes(), target)
+            self.gltf.bufferViews[view].byteStride = stride
+        else:
+            view = self.add_view(np.ascontiguousarray(values).tobytes(), target)
+        self.gltf.accessors.append(
+            pygltflib.Accessor(
+                bufferView=view,
+                componentType=component,
+                normalized=normalized or None,
+                count=len(values),
+                type=kind,
+                min=columns.min(axis=0).tolist() if bounds and len(values) else None,
+                max=columns.max(axis=0).tolist() if bounds and len(values) else None,
+            )
+        )
+        return len(self.gltf.accessors) - 1
+
+    def add_png(self, pixels: np.ndarray, name: str, metadata: dict[str, str] | None = None) -> int:
+        """Encode ``pixels`` as PNG into a new image; returns the image index."""
+        with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+            path = Path(folder) / "image.png"
+            encode_image(pixels, path, metadata)
+            data = path.read_bytes()
+        self.gltf.images.append(pygltflib.Image(bufferView=self.add_view(data), mimeType="image/png", name=name))
+        return len(self.gltf.images) - 1
+
+    def use_extension(self, name: str, required: bool = False) -> None:
+        if name not in self.gltf.extensionsUsed:
+            self.gltf.extensionsUsed.append(name)
+        if required and name not in self.gltf.extensionsRequired:
+            self.gltf.extensionsRequired.append(name)
+
+    def to_glb(self) -> bytes:
+        """The document as one binary glTF file."""
+        self.blob.extend(b"\0" * (-len(self.blob) % 4))
+        self.gltf.buffers = [pygltflib.Buffer(byteLength=len(self.blob))]
+        self.gltf.asset.generator = _generator(self.gltf.asset.generator)
+        for accessor in self.gltf.accessors:
+            if accessor.bufferView is None:
+                accessor.byteOffset = None  # pygltflib's default 0 is invalid without a bufferView
+        for name in ("extensionsUsed", "extensionsRequired"):
+            if not getattr(self.gltf, name):
+                setattr(self.gltf, name, [])
+        self.gltf.set_binary_blob(bytes(self.blob))
+        self._reader = None
+        return b"".join(self.gltf.save_to_bytes())
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write the document to ``path`` (.glb) atomically."""
+        return write_bytes_atomic(path, self.to_glb())
+
+
+def _generator(previous: str | None) -> str:
+    mine = f"extrutool {__version__}"
+    if not previous or previous.startswith("extrutool"):
+        return mine
+    return f"{previous}; {mine}"
+
+
+def empty_document(origin: str | os.PathLike[str] = "asset.glb") -> Document:
+    """A document with one empty scene, for geometry built in memory."""
+    gltf = pygltflib.GLTF2(
+        asset=pygltflib.Asset(version="2.0"),
+        scene=0,
+        scenes=[pygltflib.Scene(nodes=[])],
+        buffers=[pygltflib.Buffer(byteLength=0)],
+        extensionsUsed=[],
+        extensionsRequired=[],
+    )
+    return Document(gltf, bytearray(), Path(origin))
+
+
+def _mime(data: bytes) -> str:
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return "image/png"
+    if data[:3] == b"\xff\xd8\xff":
+        return "image/jpeg"
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "image/webp"
+    return "application/octet-stream"
+
+
+def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Document:
+    """Move every bufferView and image of ``gltf`` into one new binary buffer."""
+    if not gltf.asset or not str(gltf.asset.version).startswith("2."):
+        raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", origin)
+    reader = GltfReader(gltf, origin, blob)
+    check_asset_input(reader)
+    image_data = [reader.image_bytes(index) for index in range(len(gltf.images or []))]
+    views = [reader.view_bytes(index)[0] for index in range(len(gltf.bufferViews or []))]
+    # Views may overlap, but each is copied into the new buffer: views covering their buffers many
+    # times over would make a file many times the input's size.
+    covered, held = sum(len(view) for view in views), sum(len(reader.buffer(i)) for i in range(len(gltf.buffers or [])))
+    if covered > 4 * held + (1 << 20):
+        raise InputError(f"bufferViews cover {covered:,} bytes, more than 4x their buffers' {held:,}", origin)
+    document = Document(gltf, bytearray(), origin)
+    gltf.buffers = [pygltflib.Buffer(byteLength=0)]
+    for view, data in zip(gltf.bufferViews or [], views, strict=True):
+        document.blob.extend(b"\0" * (-len(document.blob) % 4))
+        view.buffer, view.byteOffset = 0, len(document.blob)
+        document.blob.extend(data)
+    for image, data in zip(gltf.images or [], image_data, strict=True):
+        if image.bufferView is None:
+            image.bufferView, image.uri = document.add_view(data), None
+            image.mimeType = image.mimeType or _mime(data)
+    gltf.buffers[0].byteLength = len(document.blob)
+    for name in ("accessors", "bufferViews", "images", "materials", "meshes", "nodes", "textures", "samplers"):
+        if getattr(gltf, name) is None:
+            setattr(gltf, name, [])
+    return document
+
+
+def load_document(path: str | os.PathLike[str]) -> Document:
+    """Read any supported input as a :class:`Document` (OBJ, PLY and STL through trimesh)."""
+    p = readable_file(path)
+    suffix = p.suffix.lower()
+    if suffix not in INPUT_SUFFIXES:
+        raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(INPUT_SUFFIXES)}", p)
+    if suffix in GLTF_SUFFIXES:
+        gltf, blob = read_gltf_file(p)
+        unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
+        if unsupported:
+            raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
+    else:
+        return _mesh_file_document(p, suffix)
+    return _consolidated(gltf, blob, p)
+
+
+def _mesh_file_document(path: Path, suffix: str) -> Document:
+    """An OBJ, PLY or STL file as a document: one node per mesh, with the attributes the file
+    has (positions; normals, texture coordinates and vertex colours when given) and, for OBJ,
+    the diffuse colour and texture of its MTL materials. Nothing is invented: trimesh's own
+    export would add a placeholder material and texture to a file that has none."""
+    import trimesh
+
+    if suffix == ".obj":
+        _check_obj_textures(path)
+    scene = load_trimesh_scene(path)  # refuses a misnamed file (a PNG read as OBJ has no faces)
+    text = path.read_bytes()[:1_000_000].decode("latin-1") if suffix == ".obj" else ""
+    has_mtl = "mtllib" in text
+    document = empty_document(path)
+    gltf = document.gltf
+    materials: dict[int, int] = {}
+    for node_name in scene.graph.nodes_geometry:
+        matrix, geometry_name = scene.graph[node_name]
+        geometry = scene.geometry[geometry_name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue
+        vertices, faces = checked_arrays(geometry, str(node_name), path)
+        attributes = pygltflib.Attributes(POSITION=document.add_accessor(vertices.astype(np.float32), bounds=True))
+        given = given_normals(geometry, len(vertices), str(node_name), path)
+        if given is not None:
+            length = np.linalg.norm(given, axis=1, keepdims=True)
+            normals = np.where(length > 1e-12, given / np.maximum(length, 1e-30), vertex_normals(vertices, faces))
+            attributes.NORMAL = document.add_accessor(normals.astype(np.float32))
+        visual = geometry.visual
+        uv = getattr(visual, "uv", None)
+        if uv is not None and len(uv) == len(vertices):
+            uv = np.asarray(uv, np.float64)
+            if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
+                raise InputError(f"mesh {node_name!r} has texture coordinates with fewer than 2 components", path)
+            if not np.isfinite(uv).all():
+                raise InputError(f"mesh {node_name!r} has NaN or infinite texture coordinates", path)
+            # trimesh keeps OBJ's bottom-left UV origin for every format; glTF's is top-left.
+            attributes.TEXCOORD_0 = document.add_accessor(
+                np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]).astype(np.float32)
+            )
+        if getattr(visual, "kind", None) == "vertex":
+            colors = np.asarray(visual.vertex_colors, np.uint8)
+            if len(colors) == len(vertices):
+                attributes.COLOR_0 = document.add_accessor(colors[:, :4].copy(), normalized=True)
+        primitive = pygltflib.Primitive(
+            attributes=attributes,
+            indices=document.add_accessor(faces.reshape(-1).astype(np.uint32), target=ELEMENT_ARRAY_BUFFER),
+        )
+        material = getattr(visual, "material", None)
+        if has_mtl and material is not None:
+            key = id(material)
+            if key not in materials:
+                materials[key] = _obj_material(document, material, "map_Kd" in _mtl_text(path, text))
+            primitive.material = materials[key]
+        gltf.meshes.append(pygltflib.Mesh(name=str(geometry_name), primitives=[primitive]))
+        node = pygltflib.Node(mesh=len(gltf.meshes) - 1, name=str(node_name))
+        matrix = np.asarray(matrix, np.float64)
+        if not np.allclose(matrix, np.eye(4)):
+            node.matrix = matrix.T.reshape(-1).tolist()
+        gltf.nodes.append(node)
+        gltf.scenes[0].nodes.append(len(gltf.nodes) - 1)
+    if not gltf.meshes:
+        raise InputError("mesh has no triangles", path)
+    return document
+
+
+def _check_obj_textures(path: Path) -> None:
+    """trimesh decodes an OBJ's MTL textures itself (with PIL, which only warns of bombs): read
+    each one's header first, against the image limits. Files outside the OBJ's folder are not
+    looked at (trimesh does not load them either)."""
+    text = path.read_bytes()[:1_000_000].decode("latin-1")
+    folder = path.parent.resolve()
+    for line in _mtl_text(path, text).splitlines():
+        words = line.split()
+        if not words or not words[0].lower().startswith("map_") or len(words) < 2:
+            continue
+        texture = (folder / words[-1]).resolve()
+        if folder in texture.parents and texture.is_file():
+            check_image_header(texture, path, f"texture {words[-1]!r}")
+
+
+def _mtl_text(path: Path, obj_text: str) -> str:
+    texts = []
+    for line in obj_text.splitlines():
+        if line.startswith("mtllib"):
+            library = (path.parent / line.split(None, 1)[1].strip()).resolve()
+            if path.parent.resolve() in library.parents and library.is_file():
+                texts.append(library.read_text("latin-1")[:1_000_000])
+    return "\n".join(texts)
+
+
+def _obj_material(document: Document, material: object, textured: bool) -> int:
+    """A glTF material from an OBJ (MTL) material: diffuse colour, and its texture if it has one."""
+    diffuse = np.asarray(getattr(material, "diffuse", (204, 204, 204, 255)), np.float64).reshape(-1)[:4]
+    factor = (diffuse / 255.0 if diffuse.max() > 1.0 else diffuse).clip(0.0, 1.0).tolist()
+    factor = (factor + [1.0] * 4)[:4]
+    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=factor, metallicFactor=0.0, roughnessFactor=0.9)
+    image = getattr(material, "image", None)
+    if textured and image is not None:
+        pbr.baseColorFactor = [1.0, 1.0, 1.0, factor[3]]
+        document.gltf.textures.append(
+            pygltflib.Texture(source=document.add_png(np.asarray(image.convert("RGBA")), "diffuse"))
+        )
+        pbr.baseColorTexture = pygltflib.TextureInfo(index=len(document.gltf.textures) - 1)
+    document.gltf.materials.append(pygltflib.Material(name=getattr(material, "name", None), pbrMetallicRoughness=pbr))
+    return len(document.gltf.materials) - 1
+
+
+def triangle_primitives(document: Document) -> list[tuple[int, int, pygltflib.Primitive]]:
+    """(mesh index, primitive index, primitive) of every triangle-list primitive."""
+    found = []
+    for mesh_index, mesh in enumerate(document.gltf.meshes):
+        for number, primitive in enumerate(mesh.primitives):
+            if primitive.mode in (None, 4):
+                found.append((mesh_index, number, primitive))
+    return found
+
+
+def primitive_indices(document: Document, primitive: pygltflib.Primitive, name: str) -> np.ndarray:
+    """The primitive's triangles as (M, 3) int64 vertex indices, checked."""
+    count = len(document.read(primitive.attributes.POSITION, ("VEC3",)))
+    if primitive.indices is None:
+        indices = np.arange(count, dtype=np.int64)
+    else:
+        indices = document.read(primitive.indices, ("SCALAR",)).reshape(-1).astype(np.int64)
+    if len(indices) % 3 or (len(indices) and (indices.min() < 0 or indices.max() >= count)):
+        raise InputError(f"primitive {name} has indices outside its {count} vertices", document.origin)
+    return indices.reshape(-1, 3)
+
+
+def attribute_names(primitive: pygltflib.Primitive) -> list[str]:
+    """The names of the vertex attributes a primitive has (POSITION, NORMAL, TEXCOORD_0, ...)."""
+    # Custom attributes (_BATCHID, _FEATURE_ID_0, ...) are attributes too; pygltflib keeps them as
+    # instance attributes, and nothing else on the object is an integer.
+    values = vars(primitive.attributes).items()
+    return [name for name, value in values if isinstance(value, int) and not isinstance(value, bool)]
+
+
+#: Extensions known to reference no accessors or bufferViews: pruning is safe alongside them.
+_PRUNE_SAFE_EXTENSIONS = frozenset(
+    {
+        "KHR_texture_transform",
+        "KHR_materials_unlit",
+        "KHR_materials_emissive_strength",
+        "KHR_materials_ior",
+        "KHR_materials_specular",
+        "KHR_materials_clearcoat",
+        "KHR_materials_sheen",
+        "KHR_materials_transmission",
+        "KHR_materials_volume",
+        "KHR_materials_iridescence",
+        "KHR_materials_anisotropy",
+        "KHR_lights_punctual",
+        "KHR_mesh_quantization",
+        "KHR_texture_basisu",
+        "EXT_texture_webp",
+    }
+)
+
+
+def _accessor_references(gltf: pygltflib.GLTF2):
+    """(owner, key) pairs through which the document refers to accessors; owner[key] or getattr."""
+    for mesh in gltf.meshes:
+        for primitive in mesh.primitives:
+            for name in attribute_names(primitive):
+                yield primitive.attributes, name
+            if primitive.indices is not None:
+                yield primitive, "indices"
+            for target in primitive.targets or []:
+                for key in target:
+                    yield target, key
+    for skin in gltf.skins or []:
+        if skin.inverseBindMatrices is not None:
+            yield skin, "inverseBindMatrices"
+    for animation in gltf.animations or []:
+        for sampler in animation.samplers or []:
+            yield sampler, "input"
+            yield sampler, "output"
+
+
+def _get(owner, key):
+    return owner[key] if isinstance(owner, dict) else getattr(owner, key)
+
+
+def _put(owner, key, value) -> None:
+    if isinstance(owner, dict):
+        owner[key] = value
+    else:
+        setattr(owner, key, value)
+
+
+def prune(document: Document, candidates: set[int]) -> bool:
+    """Drop the ``candidates`` accessors nothing refers to any more, then unreferenced
+    bufferViews, and compact the binary buffer. Skipped (returns False) when the document uses
+    an extension that might refer to accessors in ways this does not know."""
+    gltf = document.gltf
+    if set(gltf.extensionsUsed or []) - _PRUNE_SAFE_EXTENSIONS:
+        return False
+    used = {_get(owner, key) for owner, key in _accessor_references(gltf)}
+    kept = [index for index in range(len(gltf.accessors)) if index in used or index not in candidates]
+    renumber = {old: new for new, old in enumerate(kept)}
+    for owner, key in list(_accessor_references(gltf)):
+        _put(owner, key, renumber[_get(owner, key)])
+    gltf.accessors = [gltf.accessors[index] for index in kept]
+
+    views_used = {a.bufferView for a in gltf.accessors if a.bufferView is not None}
+    for accessor in gltf.accessors:
+        if accessor.sparse is not None:
+            views_used |= {accessor.sparse.indices.bufferView, accessor.sparse.values.bufferView}
+    views_used |= {image.bufferView for image in gltf.images if image.bufferView is not None}
+    kept_views = [index for index in range(len(gltf.bufferViews)) if index in views_used]
+    view_number = {old: new for new, old in enumerate(kept_views)}
+    for accessor in gltf.accessors:
+        if accessor.bufferView is not None:
+            accessor.bufferView = view_number[accessor.bufferView]
+        if accessor.sparse is not None:
+            accessor.sparse.indices.bufferView = view_number[accessor.sparse.indices.bufferView]
+            accessor.sparse.values.bufferView = view_number[accessor.sparse.values.bufferView]
+    for image in gltf.images:
+        if image.bufferView is not None:
+            image.bufferView = view_number[image.bufferView]
+    blob = bytearray()
+    views = []
+    for index in kept_views:
+        view = gltf.bufferViews[index]
+        data = bytes(document.blob[view.byteOffset or 0 : (view.byteOffset or 0) + view.byteLength])
+        blob.extend(b"\0" * (-len(blob) % 4))
+        view.byteOffset = len(blob)
+        blob.extend(data)
+        views.append(view)
+    gltf.bufferViews = views
+    document.blob = blob
+    document._reader = None
+    return True

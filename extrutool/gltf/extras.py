@@ -1,0 +1,182 @@
+"""The extrusion material: its parameters and their versioned schema in glTF ``extras``.
+
+Written under ``material.extras["extrutool"]``; see the README for the schema. Reading validates
+every field, so an asset from a newer tool or a hand-edited file fails with a clear message
+instead of rendering garbage.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any
+
+from extrutool.baking.extrusion_map import DISTANCE_METHODS
+from extrutool.core.errors import InputError, UsageError
+from extrutool.core.march import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
+
+EXTRAS_KEY = "extrutool"
+#: Version 1; version 2 adds ``mapRegion`` (a tile of an atlas texture) and is written only by
+#: materials that have one, so assets without atlases stay readable by version-1 readers.
+SCHEMA_VERSION = 1
+ATLAS_SCHEMA_VERSION = 2
+READABLE_VERSIONS = (SCHEMA_VERSION, ATLAS_SCHEMA_VERSION)
+#: Base colour (linear RGBA) of an extrusion material, and of primitives without a material.
+DEFAULT_BASE_COLOR = (0.8, 0.8, 0.8, 1.0)
+
+
+@dataclass(frozen=True)
+class ExtrusionMaterial:
+    """What a renderer needs besides the map's texels.
+
+    ``depth`` is in scene units (metres) along the surface normal; ``max_distance`` is the
+    map's distance normalisation in texels; ``tiles`` is how often the map repeats over the
+    unit UV square; ``max_steps`` bounds the march.
+    """
+
+    depth: float
+    max_distance: float
+    map_size: tuple[int, int]
+    tiles: tuple[float, float] = (1.0, 1.0)
+    tileable: bool = False
+    max_steps: int = DEFAULT_MAX_STEPS
+    distance_method: str = "exact"
+    tex_coord: int = 0
+    outward: float = 0.0  # texels: the wall is the level set at this distance from the shape
+    map_region: tuple[int, int, int, int] | None = None  # x, y, width, height of the map in an atlas
+
+    def __post_init__(self) -> None:
+        problem = _check(self)
+        if problem:
+            raise UsageError(problem)
+
+    def to_extras(self, map_texture_index: int) -> dict[str, Any]:
+        """The JSON object stored under ``extras["extrutool"]``."""
+        extras = {
+            "version": SCHEMA_VERSION if self.map_region is None else ATLAS_SCHEMA_VERSION,
+            "extrusionMap": {"index": map_texture_index, "texCoord": self.tex_coord},
+            "depth": float(self.depth),
+            "maxDistance": float(self.max_distance),
+            "mapSize": [int(self.map_size[0]), int(self.map_size[1])],
+            "distanceMethod": self.distance_method,
+            "tiles": [float(self.tiles[0]), float(self.tiles[1])],
+            "tileable": bool(self.tileable),
+            "maxSteps": int(self.max_steps),
+            "outward": float(self.outward),
+        }
+        if self.map_region is not None:
+            extras["mapRegion"] = [int(v) for v in self.map_region]
+        return extras
+
+
+def _check(material: ExtrusionMaterial) -> str | None:
+    if not (_finite(material.depth) and material.depth > 0):
+        return f"depth must be a positive number of scene units, got {material.depth}"
+    if not (_finite(material.max_distance) and material.max_distance > 0):
+        return f"maxDistance must be a positive number of texels, got {material.max_distance}"
+    if len(material.tiles) != 2 or not all(_finite(t) and t > 0 for t in material.tiles):
+        return f"tiles must be two positive numbers, got {material.tiles}"
+    if not 1 <= material.max_steps <= MAX_STEPS_LIMIT:
+        return f"maxSteps must be between 1 and {MAX_STEPS_LIMIT}, got {material.max_steps}"
+    if len(material.map_size) != 2 or not all(isinstance(s, int) and s > 0 for s in material.map_size):
+        return f"mapSize must be two positive integers, got {material.map_size}"
+    if material.tex_coord < 0:
+        return f"texCoord must be >= 0, got {material.tex_coord}"
+    if not (_finite(material.outward) and 0.0 <= material.outward < material.max_distance):
+        limit = f"{material.max_distance:g}"
+        return f"outward must be at least 0 and below maxDistance ({limit} texels), got {material.outward}"
+    region = material.map_region
+    if region is not None and (
+        len(region) != 4
+        or not all(isinstance(v, int) and v >= 0 for v in region)
+        or tuple(region[2:]) != tuple(material.map_size)
+    ):
+        return f"mapRegion must be [x, y, width, height] with the map's size, got {region}"
+    if material.distance_method not in DISTANCE_METHODS:
+        return f"distanceMethod must be one of {', '.join(DISTANCE_METHODS)}, got {material.distance_method!r}"
+    return None
+
+
+def _finite(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def material_from_extras(
+    extras: Any, origin: str | os.PathLike[str], material_name: str = "material"
+) -> tuple[ExtrusionMaterial, int] | None:
+    """Parse ``extras["extrutool"]``; None when the material has none. Returns (material, texture index)."""
+    if not isinstance(extras, dict) or EXTRAS_KEY not in extras:
+        return None
+    data = extras[EXTRAS_KEY]
+    where = f"material {material_name!r}: extras.{EXTRAS_KEY}"
+
+    def fail(problem: str) -> InputError:
+        return InputError(f"{where}: {problem}", origin)
+
+    if not isinstance(data, dict):
+        raise fail("must be an object")
+    version = data.get("version")
+    newest = max(READABLE_VERSIONS)
+    if version not in READABLE_VERSIONS or isinstance(version, bool):
+        if isinstance(version, int) and not isinstance(version, bool) and version > newest:
+            raise fail(f"schema version {version} is newer than this extrutool reads ({newest}); upgrade extrutool")
+        raise fail(f"unsupported schema version {version!r} (this extrutool reads 1 and 2)")
+    region = data.get("mapRegion")
+    if version == ATLAS_SCHEMA_VERSION:
+        if not (isinstance(region, list) and len(region) == 4 and all(_is_index(v) for v in region)):
+            raise fail("mapRegion must be [x, y, width, height] in texels (schema version 2)")
+    elif region is not None:
+        raise fail("mapRegion needs schema version 2")
+    required = (
+        "extrusionMap",
+        "depth",
+        "maxDistance",
+        "mapSize",
+        "distanceMethod",
+        "tiles",
+        "tileable",
+        "maxSteps",
+        "outward",
+    )
+    missing = [key for key in required if key not in data]
+    if missing:
+        raise fail(f"missing field(s) {', '.join(missing)}")
+    texture = data["extrusionMap"]
+    if not isinstance(texture, dict) or not _is_index(texture.get("index")):
+        raise fail("extrusionMap.index must be a texture index")
+    tex_coord = texture.get("texCoord", 0)
+    if not _is_index(tex_coord):
+        raise fail("extrusionMap.texCoord must be a non-negative integer")
+    tiles, map_size = data["tiles"], data["mapSize"]
+    if not (isinstance(tiles, list) and len(tiles) == 2 and all(_finite(t) for t in tiles)):
+        raise fail("tiles must be [u, v]")
+    if not (isinstance(map_size, list) and len(map_size) == 2 and all(_is_index(s) for s in map_size)):
+        raise fail("mapSize must be [width, height]")
+    if not isinstance(data["tileable"], bool):
+        raise fail("tileable must be true or false")
+    if not _is_index(data["maxSteps"]):
+        raise fail("maxSteps must be an integer")
+    for key in ("depth", "maxDistance", "outward"):
+        if not _finite(data[key]):
+            raise fail(f"{key} must be a number")
+    try:
+        material = ExtrusionMaterial(
+            depth=float(data["depth"]),
+            max_distance=float(data["maxDistance"]),
+            map_size=(int(map_size[0]), int(map_size[1])),
+            tiles=(float(tiles[0]), float(tiles[1])),
+            tileable=data["tileable"],
+            max_steps=int(data["maxSteps"]),
+            distance_method=str(data["distanceMethod"]),
+            tex_coord=int(tex_coord),
+            outward=float(data["outward"]),
+            map_region=None if region is None else tuple(int(v) for v in region),
+        )
+    except UsageError as error:
+        raise fail(error.message) from None
+    return material, int(texture["index"])
+
+
+def _is_index(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0

@@ -1,0 +1,44 @@
+"""What viewers without extrutool show: the shape as an alpha mask, and a normal map.
+
+The normal map is the map's top view with its edges rounded: within ``bevel`` texels of the
+outline, inside the shape, the normal leans out along the stored gradient (away from the
+shape), so a plain glTF viewer lights the shapes' rims as a relief. It follows glTF's
+convention: tangent space, +X along +u, +Y up the image (towards -v), +Z out of the surface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from extrutool.baking.extrusion_map import ExtrusionMap
+
+DEFAULT_BEVEL_TEXELS = 4.0
+
+
+def shape_mask(extrusion_map: ExtrusionMap) -> np.ndarray:
+    """RGBA8, white, opaque where the shape is and transparent elsewhere."""
+    mask = np.full((*extrusion_map.shape.shape, 4), 255, np.uint8)
+    mask[..., 3] = np.where(extrusion_map.shape, 255, 0)
+    return mask
+
+
+def normal_map(extrusion_map: ExtrusionMap, bevel: float = DEFAULT_BEVEL_TEXELS) -> np.ndarray:
+    """RGB8 tangent-space normals of the shapes' tops with rounded rims (see the module)."""
+    # OpenCV only here: previews and readers import this module (through apply) without writing maps.
+    import cv2
+
+    shape = extrusion_map.shape
+    if extrusion_map.tileable:  # distances to the outline wrap round like the map
+        pad = int(np.ceil(bevel)) + 1
+        inside = cv2.distanceTransform(
+            np.pad(shape, pad, mode="wrap").astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
+        )[pad:-pad, pad:-pad]
+    else:
+        inside = cv2.distanceTransform(
+            np.pad(shape, 1, mode="edge").astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE
+        )[1:-1, 1:-1]
+    lean = np.where(shape, np.clip(1.0 - (inside - 0.5) / bevel, 0.0, 1.0), 0.0)
+    g = extrusion_map.gradient.astype(np.float64)
+    normal = np.stack([g[..., 0] * lean, -g[..., 1] * lean, np.ones_like(lean)], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    return np.rint((normal * 0.5 + 0.5) * 255.0).astype(np.uint8)

@@ -1,0 +1,215 @@
+"""Surface meshes: triangles with normals and glTF-convention UVs, flattened to world space.
+
+``load_mesh`` reads .glb, .gltf and .obj through trimesh and applies node transforms, so each
+:class:`SurfaceMesh` is ready to write as one glTF primitive. UVs follow glTF (origin at the
+top-left of the image, v down); trimesh keeps OBJ's bottom-left origin, hence the flip.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from extrutool.core.errors import InputError, UsageError
+from extrutool.core.fileio import misnamed, readable_file
+
+if TYPE_CHECKING:
+    import trimesh
+
+MESH_SUFFIXES = (".glb", ".gltf", ".obj")
+_TEXT_MESH_SUFFIXES = (".obj", ".ply", ".stl")  # files trimesh parses itself (not glTF): checked for misnaming
+
+
+@dataclass(frozen=True)
+class SurfaceMesh:
+    """A triangle mesh in world space: float32 positions, unit normals, UVs; uint32 indices."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+    uvs: np.ndarray
+    indices: np.ndarray
+    name: str = "mesh"
+
+    def __post_init__(self) -> None:
+        count = len(self.positions)
+        if self.positions.shape != (count, 3) or self.normals.shape != (count, 3) or self.uvs.shape != (count, 2):
+            raise ValueError("positions, normals and uvs must be (N,3), (N,3) and (N,2)")
+        if self.indices.ndim != 2 or self.indices.shape[1] != 3:
+            raise ValueError("indices must be (M, 3)")
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """2 x 3 array: minimum and maximum corner."""
+        return np.stack([self.positions.min(axis=0), self.positions.max(axis=0)])
+
+    def transformed(self, matrix: np.ndarray) -> SurfaceMesh:
+        """A copy moved by a 4x4 affine ``matrix`` (normals by its inverse transpose)."""
+        linear = matrix[:3, :3].astype(np.float64)
+        positions = self.positions @ linear.T + matrix[:3, 3]
+        normals = self.normals @ np.linalg.inv(linear)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
+        indices = self.indices if np.linalg.det(linear) > 0 else self.indices[:, ::-1]
+        return SurfaceMesh(
+            positions.astype(np.float32), normals.astype(np.float32), self.uvs, np.ascontiguousarray(indices), self.name
+        )
+
+
+def vertex_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
+    """Area-weighted vertex normals; a vertex touching only degenerate faces gets +Z."""
+    corners = positions[indices].astype(np.float64)
+    face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = np.zeros((len(positions), 3))
+    for k in range(3):
+        np.add.at(normals, indices[:, k], face_normals)
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 1e-20, normals / np.maximum(length, 1e-30), [0.0, 0.0, 1.0])
+    return normals.astype(np.float32)
+
+
+def surface_mesh(
+    positions: np.ndarray, indices: np.ndarray, uvs: np.ndarray, normals: np.ndarray | None = None, name: str = "mesh"
+) -> SurfaceMesh:
+    """Build a checked :class:`SurfaceMesh` from arrays (UVs in glTF convention)."""
+    positions = np.ascontiguousarray(positions, np.float32)
+    indices = np.ascontiguousarray(indices, np.uint32).reshape(-1, 3)
+    uvs = np.ascontiguousarray(uvs, np.float32)
+    if normals is None:
+        normals = vertex_normals(positions, indices)
+    else:
+        normals = np.asarray(normals, np.float64)
+        length = np.linalg.norm(normals, axis=1, keepdims=True)
+        normals = np.where(length > 1e-12, normals / np.maximum(length, 1e-30), 0.0)
+        bad = length[:, 0] <= 1e-12
+        if bad.any():
+            normals[bad] = vertex_normals(positions, indices)[bad]
+        normals = normals.astype(np.float32)
+    return SurfaceMesh(positions, normals, uvs, indices, name)
+
+
+def load_mesh(path: str | os.PathLike[str]) -> list[SurfaceMesh]:
+    """Read a .glb, .gltf or .obj file with TEXCOORD_0 into world-space meshes (one per node)."""
+    import trimesh
+
+    p = readable_file(path)
+    suffix = p.suffix.lower()
+    if suffix not in MESH_SUFFIXES:
+        raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(MESH_SUFFIXES)}", p)
+    scene = load_trimesh_scene(p)
+    meshes: list[SurfaceMesh] = []
+    for node in scene.graph.nodes_geometry:
+        matrix, geometry_name = scene.graph[node]
+        geometry = scene.geometry[geometry_name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue
+        meshes.append(_from_trimesh(geometry, np.asarray(matrix, np.float64), str(node), p))
+    if not meshes:
+        raise InputError("mesh has no triangles", p)
+    return meshes
+
+
+def load_trimesh_scene(path: Path) -> trimesh.Scene:
+    """``path`` (a checked, readable file) read by trimesh as a scene, without processing; any
+    failure becomes one :class:`InputError` naming the file.
+
+    An OBJ (and the MTL files it names) is decoded here, not by trimesh: trimesh tries UTF-8 and
+    then imports charset_normalizer, which nothing declares, to guess again, so a non-UTF-8 file
+    gave a different result (or an import error) depending on what else was installed."""
+    import trimesh
+
+    suffix = path.suffix.lower()
+    if suffix in _TEXT_MESH_SUFFIXES and (kind := misnamed(path, ())):
+        raise InputError(f"not a readable {suffix[1:]} mesh{kind}", path)  # a PNG read as OBJ has no faces
+    try:
+        if suffix == ".obj":
+            scene = trimesh.load(
+                io.StringIO(decode_mesh_text(path.read_bytes())),
+                file_type="obj",
+                resolver=_decoding_resolver(path),  # the MTL files, relative to the OBJ's folder
+                force="scene",
+                process=False,
+            )
+        else:
+            scene = trimesh.load(str(path), force="scene", process=False)
+    except Exception as error:  # trimesh raises many types for malformed files
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+        raise InputError(f"not a readable {suffix[1:]} mesh ({reason[:200]})", path) from None
+    return scene
+
+
+def decode_mesh_text(data: bytes) -> str:
+    """The text of an OBJ or MTL file: UTF-8 (a byte-order mark dropped), else latin-1. Latin-1
+    maps every byte, so this never fails, and OBJ's keywords and numbers are ASCII, which it
+    keeps; only names and comments in another encoding come out as other characters."""
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return data.decode("latin-1")
+
+
+def _decoding_resolver(path: Path) -> trimesh.resolvers.FilePathResolver:
+    """trimesh's resolver for files beside ``path`` (nothing outside its folder), giving MTL
+    files as text decoded by :func:`decode_mesh_text` and everything else (textures) as bytes."""
+    import trimesh
+
+    class DecodingResolver(trimesh.resolvers.FilePathResolver):
+        def get(self, name: str) -> bytes | str:
+            data = super().get(name)
+            if isinstance(data, bytes) and name.strip().lower().endswith(".mtl"):
+                return decode_mesh_text(data)
+            return data
+
+    return DecodingResolver(str(path))
+
+
+def checked_arrays(geometry: object, name: str, origin: Path) -> tuple[np.ndarray, np.ndarray]:
+    """A trimesh geometry's vertices (float64) and faces (int64), checked: finite, in range."""
+    vertices = np.asarray(geometry.vertices, np.float64)
+    faces = np.asarray(geometry.faces, np.int64)
+    if vertices.ndim != 2 or vertices.shape[1] != 3:  # an OBJ "v" line with two numbers
+        raise InputError(f"mesh {name!r} has vertices without 3 coordinates", origin)
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise InputError(f"mesh {name!r} has faces that are not triangles", origin)
+    if not np.isfinite(vertices).all():
+        raise InputError(f"mesh {name!r} has NaN or infinite vertex positions", origin)
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise InputError(f"mesh {name!r} has face indices outside its {len(vertices)} vertices", origin)
+    return vertices, faces
+
+
+def given_normals(geometry: object, count: int, name: str, origin: Path) -> np.ndarray | None:
+    """The vertex normals a file gave (None when it gave none), checked: one finite 3-vector
+    per vertex. A malformed "vn" line can leave trimesh with fewer, or with other shapes."""
+    if not ("vertex_normals" in geometry._cache or getattr(geometry, "_vertex_normals_given", False)):
+        return None
+    try:
+        normals = np.asarray(geometry.vertex_normals, np.float64)
+    except (ValueError, TypeError, IndexError):
+        normals = np.empty((0,))
+    if normals.shape != (count, 3) or not np.isfinite(normals).all():
+        raise InputError(f"mesh {name!r} has normals that do not fit its {count} vertices", origin)
+    return normals
+
+
+def _from_trimesh(geometry: object, matrix: np.ndarray, name: str, origin: Path) -> SurfaceMesh:
+    vertices, faces = checked_arrays(geometry, name, origin)
+    uv = getattr(geometry.visual, "uv", None)
+    if uv is None or len(uv) != len(vertices):
+        raise InputError(f"mesh {name!r} has no texture coordinates (TEXCOORD_0); unwrap it first", origin)
+    uv = np.asarray(uv, np.float64)
+    if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
+        raise InputError(f"mesh {name!r} has texture coordinates with fewer than 2 components", origin)
+    if not np.isfinite(uv).all():
+        raise InputError(f"mesh {name!r} has NaN or infinite texture coordinates", origin)
+    # trimesh stores UVs with OBJ's bottom-left origin for every format; glTF's is top-left.
+    uv_gltf = np.column_stack([uv[:, 0], 1.0 - uv[:, 1]])
+    mesh = surface_mesh(vertices, faces, uv_gltf, given_normals(geometry, len(vertices), name, origin), name)
+    if np.allclose(matrix, np.eye(4)):
+        return mesh
+    if not np.isfinite(matrix).all() or abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise InputError(f"mesh {name!r} has a singular or non-finite node transform", origin)
+    return mesh.transformed(matrix)

@@ -1,0 +1,107 @@
+"""The default scene's node tree and its primitives' geometry, decoded and checked."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from extrutool.core.errors import InputError
+from extrutool.gltf.extras import ExtrusionMaterial
+from extrutool.gltf.mesh import SurfaceMesh, surface_mesh
+from extrutool.gltf.reader import GltfReader, finite_numbers
+
+
+def _node_matrix(node: pygltflib.Node, index: int, origin: Path) -> np.ndarray:
+    """The node's local transform (matrix or TRS), checked: finite and invertible."""
+
+    def fail(problem: str) -> InputError:
+        return InputError(f"node {index}: {problem}", origin)
+
+    if node.matrix is not None:
+        values = finite_numbers(node.matrix, 16)
+        if values is None:
+            raise fail("matrix must be 16 finite numbers")
+        matrix = values.reshape(4, 4).T  # glTF stores column-major
+    else:
+        parts = {}
+        for name, count, default in (
+            ("translation", 3, (0, 0, 0)),
+            ("rotation", 4, (0, 0, 0, 1)),
+            ("scale", 3, (1, 1, 1)),
+        ):
+            value = getattr(node, name)
+            parts[name] = finite_numbers(default if value is None else value, count)
+            if parts[name] is None:
+                raise fail(f"{name} must be {count} finite numbers")
+        x, y, z, w = parts["rotation"] / max(np.linalg.norm(parts["rotation"]), 1e-30)
+        rotation = np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+        matrix = np.eye(4)
+        matrix[:3, :3] = rotation * parts["scale"]
+        matrix[:3, 3] = parts["translation"]
+    if abs(np.linalg.det(matrix[:3, :3])) < 1e-30:
+        raise fail("transform is singular (a zero scale?)")
+    return matrix
+
+
+def scene_nodes(reader: GltfReader):
+    """(index, node, world matrix) of every node of the default scene, depth first; checks the
+    hierarchy (no node twice, at most 64 levels) and every transform."""
+    gltf, origin = reader.gltf, reader.origin
+    visited: set[int] = set()
+    stack = []
+    scene_index = gltf.scene if gltf.scene is not None else 0
+    if gltf.scenes:
+        roots = reader.item(gltf.scenes, scene_index, "scene").nodes or []
+        stack = [(root, np.eye(4), 0) for root in reversed(roots)]
+    while stack:
+        node_index, parent, depth = stack.pop()
+        if depth > 64:
+            raise InputError("node hierarchy is deeper than 64 levels", origin)
+        node = reader.item(gltf.nodes, node_index, "node")
+        if node_index in visited:  # glTF nodes have one parent; a repeat is a cycle or a DAG bomb
+            raise InputError(f"node {node_index} appears more than once in the scene's hierarchy", origin)
+        visited.add(node_index)
+        matrix = parent @ _node_matrix(node, node_index, origin)
+        yield node_index, node, matrix
+        stack.extend((child, matrix, depth + 1) for child in reversed(node.children or []))
+
+
+def primitive_mesh(
+    reader: GltfReader, primitive: pygltflib.Primitive, extrusion: ExtrusionMaterial | None, name: str
+) -> SurfaceMesh:
+    attributes = primitive.attributes
+    if attributes is None or attributes.POSITION is None:
+        raise reader.fail(f"primitive {name} has no POSITION")
+    positions = reader.accessor(attributes.POSITION, ("VEC3",)).astype(np.float32)
+    count = len(positions)
+    if primitive.indices is not None:
+        index_type = reader.item(reader.gltf.accessors, primitive.indices, "accessor").componentType
+        if index_type not in (5121, 5123, 5125):
+            raise reader.fail(f"primitive {name}: indices must be unsigned integers, not componentType {index_type}")
+        indices = reader.accessor(primitive.indices, ("SCALAR",)).reshape(-1).astype(np.int64)
+    else:
+        indices = np.arange(count, dtype=np.int64)
+    if len(indices) % 3 or (len(indices) and (indices.min() < 0 or indices.max() >= count)):
+        raise reader.fail(f"primitive {name} has indices outside its {count} vertices")
+    if not np.isfinite(positions).all():
+        raise reader.fail(f"primitive {name} has NaN or infinite positions")
+    tex_coord = extrusion.tex_coord if extrusion else 0
+    uv_accessor = getattr(attributes, f"TEXCOORD_{tex_coord}", None)
+    if uv_accessor is not None:
+        uvs = reader.accessor(uv_accessor, ("VEC2",)).astype(np.float32)
+    elif extrusion is not None:
+        raise reader.fail(f"primitive {name} has no TEXCOORD_{tex_coord} for its extrusion material")
+    else:
+        uvs = np.zeros((count, 2), np.float32)
+    normals = reader.accessor(attributes.NORMAL, ("VEC3",)) if attributes.NORMAL is not None else None
+    if len(uvs) != count or (normals is not None and len(normals) != count):
+        raise reader.fail(f"primitive {name} has attributes of different lengths")
+    return surface_mesh(positions, indices.reshape(-1, 3), uvs, normals, name)

@@ -1,0 +1,139 @@
+"""``extrutool validate``: the Khronos glTF-Validator and extrutool's own schema, on one asset.
+
+The Khronos validator is the npm package ``gltf-validator`` run by node; it is looked up in
+``EXTRUTOOL_NODE_MODULES``, then in a ``node_modules`` folder above this package (a source
+checkout after ``npm ci``); never in the working directory, whose code may not be trusted.
+Nothing is downloaded. The schema check reads the asset as the preview does: every material's
+``extras.extrutool`` validated field by field, every accessor bounds-checked.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from extrutool.core import limits
+from extrutool.core.errors import ExtrutoolError, InputError
+from extrutool.core.fileio import readable_file
+from extrutool.gltf.scene import load_scene
+
+VALIDATOR_PACKAGE = "gltf-validator"
+_SCRIPT = Path(__file__).with_name("gltf_validator.cjs")
+_TIMEOUT_S = 120.0
+
+
+class ValidatorUnavailable(ExtrutoolError):
+    """node or the gltf-validator package is missing (a set-up problem, not bad input)."""
+
+    exit_status = 1
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """What the Khronos validator found (errors, warnings, infos, hints, their messages) and
+    what extrutool's own reading of the asset found."""
+
+    path: Path
+    errors: int
+    warnings: int
+    infos: int
+    hints: int
+    messages: list[dict] = field(default_factory=list)
+    extrusion_materials: int = 0
+    schema_problem: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        """No errors, no warnings, and extrutool reads the asset."""
+        return self.errors == 0 and self.warnings == 0 and self.schema_problem is None
+
+
+def find_node_modules() -> Path | None:
+    """The ``node_modules`` folder that holds gltf-validator, or None."""
+    candidates = []
+    if os.environ.get("EXTRUTOOL_NODE_MODULES"):
+        candidates.append(Path(os.environ["EXTRUTOOL_NODE_MODULES"]))
+    # Never the working directory's: validating an asset inside an untrusted folder must not run
+    # that folder's JavaScript. Above the package is a source checkout after 'npm ci'.
+    here = Path(__file__).resolve().parent
+    candidates += [folder / "node_modules" for folder in here.parents]
+    return next((folder for folder in candidates if (folder / VALIDATOR_PACKAGE / "package.json").is_file()), None)
+
+
+def validator_invocation(files: list[Path]) -> tuple[list[str], dict[str, str]]:
+    """The node command line and environment that validate ``files`` (``bench startup`` times
+    the validator by itself through this too, so its baseline is exactly what ``validate`` runs)."""
+    node = shutil.which("node")
+    modules = find_node_modules()
+    if node is None or modules is None:
+        raise ValidatorUnavailable(
+            "the Khronos glTF-Validator needs node and the npm package gltf-validator "
+            "(run 'npm ci' in a source checkout, or 'npm install gltf-validator' here, "
+            "or set EXTRUTOOL_NODE_MODULES)"
+        )
+    env = {**os.environ, "NODE_PATH": str(modules), "EXTRUTOOL_MAX_FILE_BYTES": str(limits.current().file_bytes)}
+    return [node, str(_SCRIPT), *map(str, files)], env
+
+
+def khronos_reports(paths: list[str | os.PathLike[str]]) -> list[dict]:
+    """The Khronos glTF-Validator's JSON report on each of ``paths`` (one node process)."""
+    files = [readable_file(path) for path in paths]
+    if not files:
+        return []
+    command, env = validator_invocation(files)
+    try:
+        done = subprocess.run(
+            command,
+            capture_output=True,
+            text=True,
+            timeout=_TIMEOUT_S + 5.0 * len(files),
+            env=env,
+            check=False,
+        )
+    except subprocess.TimeoutExpired:
+        raise InputError(f"the glTF-Validator did not finish within {_TIMEOUT_S:g} s", files[0]) from None
+    reports = [json.loads(line) for line in done.stdout.splitlines() if line.strip()]
+    if done.returncode != 0 or len(reports) != len(files):
+        detail = done.stderr.strip().splitlines()
+        failed = files[min(len(reports), len(files) - 1)]
+        raise InputError(f"the glTF-Validator could not read the file ({detail[-1][:200] if detail else '?'})", failed)
+    return reports
+
+
+def khronos_report(path: str | os.PathLike[str]) -> dict:
+    """The Khronos glTF-Validator's JSON report on ``path``."""
+    return khronos_reports([path])[0]
+
+
+def validate(path: str | os.PathLike[str]) -> ValidationReport:
+    """Both checks on one asset; raises only when the validator cannot run at all."""
+    p = readable_file(path)
+    issues = khronos_report(p)["issues"]
+    problem, extruded = None, 0
+    if _has_extrutool_materials(p):  # a plain asset has no schema of ours to check
+        try:
+            extruded = sum(primitive.extrusion is not None for primitive in load_scene(p).primitives)
+        except InputError as error:
+            problem = error.message
+    return ValidationReport(
+        p,
+        issues["numErrors"],
+        issues["numWarnings"],
+        issues["numInfos"],
+        issues["numHints"],
+        issues["messages"],
+        extruded,
+        problem,
+    )
+
+
+def _has_extrutool_materials(path: Path) -> bool:
+    from extrutool.gltf.extras import EXTRAS_KEY
+    from extrutool.gltf.reader import read_gltf_file
+
+    gltf, _ = read_gltf_file(path)
+    return any(isinstance(m.extras, dict) and EXTRAS_KEY in m.extras for m in gltf.materials or [])

@@ -1,0 +1,1 @@
+"""Unwrap: xatlas charts and packing for glTF documents; xatlas itself runs in a child process."""
