@@ -36,6 +36,7 @@ _API = {
     "asset_to_glb": "extrutool.extrude.apply",
     "save_asset": "extrutool.extrude.apply",
     "MapAtlas": "extrutool.baking.atlas",
+    "bake_atlas": "extrutool.baking.atlas",
     "load_atlas": "extrutool.baking.atlas",
     "pack_atlas": "extrutool.baking.atlas",
     "save_atlas": "extrutool.baking.atlas",
@@ -87,7 +88,7 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eagerly
-    from extrutool.baking.atlas import MapAtlas, load_atlas, pack_atlas, save_atlas
+    from extrutool.baking.atlas import MapAtlas, bake_atlas, load_atlas, pack_atlas, save_atlas
     from extrutool.baking.bake import bake, shape_mask
     from extrutool.baking.extrusion_map import ExtrusionMap, load_map, save_map
     from extrutool.core.camera import Camera, frame_bounds, orbit

@@ -2,7 +2,7 @@
 //   x, y in map repetitions (one unit = one copy of the map), z in [0, 1] from the polygon
 //   (z = 0) down to the extrusion depth (z = 1). The shape is a solid prism over that range.
 //
-// What the paper leaves out, done here (see research notes, "render techniques"):
+// What the paper leaves out, done here (docs/rendering.md says why each one is needed):
 // - Step size in texels: a step of d texels along a ray whose xy moves |(W*ray.x, H*ray.y)|
 //   texels per unit of s. This is the paper's elliptical rectification for non-square maps in
 //   its general form, and it never divides by |V_xy| unguarded.

@@ -1,12 +1,7 @@
 #version 330 core
-// Fragment stage for every surface. Feature defines (injected after #version) select what is
-// compiled: FEATURE_EXTRUSION (the march), FEATURE_TILED (repeated, non-periodic map),
-// FEATURE_DEBUG_VIEW (one of the DEBUG_VIEW_* codes instead of shading), FEATURE_STATS (a second
-// output with the march's iteration counts per pixel), FEATURE_DEPTH_WRITE (depth of the hit, so
-// extrusions meet other geometry and each other where real geometry would), FEATURE_OUTWARD,
-// FEATURE_SHADOWS, FEATURE_REFINE and FEATURE_NON_SQUARE (see extrusion_march.glsl),
-// FEATURE_DOUBLE_SIDED (back faces get their own extrusion, into the surface from behind),
-// FEATURE_TEXEL_NORMALS (wall normals from the march's own texel, not read again filtered).
+// Fragment stage for every surface. Feature defines, injected after #version, select what is
+// compiled; the one list of them, with what each one's code does, is DEFINES in
+// extrutool/render/features.py (tests/test_features.py checks that every macro tested here is in it).
 
 in vec3 v_world;
 in vec3 v_normal;

@@ -105,15 +105,14 @@ def test_validate_loads_no_numba(files):
     assert names & {"numba", "cv2", "trimesh", "moderngl"} == set()
 
 
-def test_the_command_table_lists_each_module_and_its_help():
+def test_the_command_table_lists_each_module():
     import importlib
 
     from extrutool.commands.main import COMMANDS
 
     for name, (module_name, help_text) in COMMANDS.items():
         module = importlib.import_module(module_name)
-        assert help_text == module.HELP, name
-        assert callable(module.add_arguments) and callable(module.run), name
+        assert help_text and callable(module.add_arguments) and callable(module.run), name
 
 
 #: Number-list flags and a value of each that starts with a minus sign: (command, flag, text,

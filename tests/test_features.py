@@ -158,3 +158,38 @@ def test_each_technique_compiles_only_its_own_refinement(marker, users):
         # The height-field methods take none of extrusion mapping's extras.
         key = replace(MARCH, technique=technique, outward=True, refine=4, shadows=True, tiled=True).canonical()
         assert (key.outward, key.refine, key.shadows, key.tiled) == (False, 0, False, False)
+
+
+def _shader_files() -> list:
+    from importlib import resources
+
+    root = resources.files("extrutool.shaders")
+    return [
+        entry
+        for folder in (root, root / "bench")
+        for entry in folder.iterdir()
+        if entry.name.endswith((".glsl", ".frag", ".vert"))
+    ]
+
+
+def test_the_define_table_is_the_one_list_of_the_shaders_feature_macros():
+    """Every macro a shader's #if tests is in features.DEFINES (or its codes, or the shared
+    constants), or defined by the shaders themselves; and every entry of the table is used."""
+    import re
+
+    from extrutool.render.features import DEFINES, SHARED_DEFINES
+
+    declared = {define.name for define in DEFINES} | set(SHARED_DEFINES)
+    declared |= {code for define in DEFINES for code in define.codes}
+    texts = {entry.name: entry.read_text(encoding="utf-8") for entry in _shader_files()}
+    own = {name for text in texts.values() for name in re.findall(r"^\s*#define\s+(\w+)", text, re.M)}
+    tested = set()
+    for text in texts.values():
+        for condition in re.findall(r"^\s*#(?:if|ifdef|ifndef|elif)\b(.*)$", text, re.M):
+            tested |= set(re.findall(r"\b[A-Z][A-Z0-9_]+\b", condition))
+    tested -= {name for name in tested if name.startswith("GL_")}
+    assert tested - declared - own == set(), "macros the shaders test that the table does not declare"
+    everything = "\n".join(texts.values())
+    named = {define.name for define in DEFINES} | set(SHARED_DEFINES)  # codes may name a default no #if tests
+    unused = {name for name in named if not re.search(rf"\b{name}\b", everything)}
+    assert unused == set(), "table entries no shader uses"

@@ -22,12 +22,12 @@ from extrutool.demo import builtin
 HEAVY = ("numba", "cv2", "OpenImageIO", "trimesh", "moderngl")
 
 
-def loaded_after(code: str, *args: str) -> set[str]:
-    """The HEAVY top-level modules a fresh interpreter holds after running ``code``."""
+def loaded_after(code: str, *args: str, watch: tuple[str, ...] = HEAVY) -> set[str]:
+    """The ``watch`` top-level modules a fresh interpreter holds after running ``code``."""
     probe = textwrap.dedent(code) + textwrap.dedent(
         f"""
         import json as _json, sys as _sys
-        print(_json.dumps(sorted({{name.split(".")[0] for name in _sys.modules}} & {set(HEAVY)!r})))
+        print(_json.dumps(sorted({{name.split(".")[0] for name in _sys.modules}} & {set(watch)!r})))
         """
     )
     done = subprocess.run(
@@ -58,6 +58,12 @@ def test_the_defaults_commands_read_load_no_heavy_library():
     import extrutool.gltf.attach, extrutool.gltf.validate
     """
     assert loaded_after(code) == set()
+
+
+def test_the_validate_module_starts_node_before_loading_numpy():
+    # validate() spawns node, then imports its asset readers while node runs: importing the module
+    # must not already pay for them.
+    assert loaded_after("import extrutool.gltf.validate", watch=(*HEAVY, "numpy", "pygltflib")) == set()
 
 
 @pytest.fixture(scope="module")

@@ -497,6 +497,7 @@ def test_an_edited_or_replaced_asset_is_written_as_it_is_now(tmp_path, emap):
     the encoded bytes, shared by the copy, served the first encoding to both)."""
     asset = extrutool.apply(builtin.quad(), emap, depth=0.05, base_color=(0.2, 0.5, 0.9, 1.0))
     first = pygltflib.GLTF2.load_from_bytes(extrutool.asset_to_glb(asset))
+    assert extrutool.asset_to_glb(asset) is extrutool.asset_to_glb(asset)  # unchanged: encoded once
     assert first.materials[0].pbrMetallicRoughness.baseColorFactor == [0.2, 0.5, 0.9, 1.0]
     assert first.materials[0].extras[EXTRAS_KEY]["depth"] == 0.05
 

@@ -4,7 +4,8 @@
 Every figure is a whole process, timed from spawn to exit: the bare interpreter,
 ``import extrutool``, ``--help`` through ``python -m extrutool`` and through the console script,
 node by itself, node loading gltf-validator, node validating a small asset exactly as
-``extrutool validate`` runs it, and ``extrutool validate`` on that asset. Commands are timed
+``extrutool validate`` runs it, extrutool's schema check of it by itself (validate's other half,
+which it runs while node does), and ``extrutool validate`` on that asset. Commands are timed
 round-robin, the order shuffled each round, so the machine's drift spreads over all of them; a
 target compares two commands by the median of their per-round differences, so drift cancels.
 Peak resident memory comes from one further run of each, forked by a small helper interpreter:
@@ -49,6 +50,7 @@ LABELS = {
     "node": "`node -e ''` (bare node)",
     "node-require": "node loading gltf-validator (`require`)",
     "node-validate": "node validating the asset (`gltf_validator.cjs`, as `extrutool validate` runs it)",
+    "schema": "extrutool's schema check by itself (`python -c` running `schema_check`, no node)",
     "validate": "`python -m extrutool validate small.glb`",
 }
 
@@ -257,16 +259,20 @@ def report_markdown(
         lines += [
             f"### {LABELS[target.command]}",
             "",
-            f"Under `-X importtime` (which slows imports a little) its imports beyond the bare interpreter's own "
-            f"take {cost.imports_s:.3f} s, of the {target.excess_s:.3f} s it takes over "
-            f"{LABELS[target.baseline]}; extrutool's own {cost.extrutool_modules} modules, without what they "
-            f"import, {cost.extrutool_self_s:.3f} s.",
+            f"It takes {target.excess_s:.3f} s more than {LABELS[target.baseline]}. Under `-X importtime` (which "
+            f"slows imports a little) its imports beyond the bare interpreter's own take {cost.imports_s:.3f} s; "
+            f"extrutool's own {cost.extrutool_modules} modules, without what they import, "
+            f"{cost.extrutool_self_s:.3f} s.",
         ]
-        if target.command == "validate" and "python" in by:
-            rest = target.excess_s - by["python"].median_s - cost.imports_s
+        if target.command == "validate" and {"python", "schema"} <= by.keys():
+            node, schema = by[target.baseline].median_s, by["schema"].median_s
             lines.append(
-                f"The rest: the interpreter's own start ({by['python'].median_s:.3f} s) and {rest:.3f} s reading the "
-                "asset, extrutool's schema check of it and spawning node."
+                f"Its two halves by themselves: {LABELS[target.baseline]} {node:.3f} s, and "
+                f"{LABELS['schema']} {schema:.3f} s, the interpreter's start ({by['python'].median_s:.3f} s) "
+                f"included. `extrutool validate` starts node before it imports numpy or pygltflib and runs the "
+                f"check while node runs: with a core free for each it takes about the longer of its own start "
+                f"plus node's run and the check, {max(node + by['python'].median_s, schema):.3f} s here; one after "
+                f"the other they take {node + schema:.3f} s; it took {target.command_s:.3f} s."
             )
         lines += [
             "",
@@ -354,6 +360,9 @@ def _commands(asset: Path) -> dict[str, tuple[list[str], dict[str, str]]]:
     commands["node"] = ([validator[0], "-e", ""], env)
     commands["node-require"] = ([validator[0], "-e", f"require({json.dumps(str(package))})"], env)
     commands["node-validate"] = (validator, validator_env)
+    # validate's other half, in a fresh interpreter of its own: what validate runs beside node.
+    check = "import sys; from extrutool.gltf.validate import schema_check; schema_check(sys.argv[1])"
+    commands["schema"] = ([python, "-c", check, str(asset)], env)
     commands["validate"] = ([python, "-m", "extrutool", "validate", str(asset)], env)
     return commands
 
@@ -362,12 +371,13 @@ def _small_asset(folder: Path) -> Path:
     """A quad with a 64 x 64 disk's extrusion map, written by the library as a user would."""
     import numpy as np
 
-    import extrutool
+    from extrutool.baking.bake import bake
     from extrutool.demo import builtin
+    from extrutool.extrude.apply import apply, save_asset
 
     rows, columns = np.mgrid[0:64, 0:64]
     mask = (rows - 31.5) ** 2 + (columns - 31.5) ** 2 < 20.0**2
-    return extrutool.save_asset(extrutool.apply(builtin.quad(), extrutool.bake(mask), depth=0.05), folder / "small.glb")
+    return save_asset(apply(builtin.quad(), bake(mask), depth=0.05), folder / "small.glb")
 
 
 def _importtime(argv: Sequence[str], env: Mapping[str, str]) -> str:
@@ -400,7 +410,16 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
     rounds = QUICK_ROUNDS if quick else ROUNDS
     machine = _machine()
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
-        commands = _commands(_small_asset(Path(scratch)))
+        asset = _small_asset(Path(scratch))
+        commands = _commands(asset)
+        # As the JSON shows them: without this machine's interpreter path or the scratch folder.
+        shown = {
+            key: " ".join(
+                "small.glb" if word == str(asset) else Path(word).name if n == 0 else word
+                for n, word in enumerate(argv)
+            )
+            for key, (argv, _) in commands.items()
+        }
         for argv, env in commands.values():  # warm-up: file caches, bytecode; and each must work
             done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
             if done.returncode != 0:
@@ -431,7 +450,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
         "machine": machine,
         "rounds": rounds,
         "quick": quick,
-        "commands": {key: " ".join(argv) for key, (argv, _) in commands.items()},
+        "commands": shown,
         "timings": [asdict(timing) for timing in timings],
         "targets": [{**asdict(target), "met": target.met} for target in targets],
         "validate_baseline": VALIDATE_BASELINE,

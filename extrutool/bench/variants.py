@@ -5,9 +5,8 @@ them through its one program-choosing method."""
 
 from __future__ import annotations
 
-import weakref
 from collections.abc import Callable
-from typing import Any
+from typing import Any  # moderngl's types: GL names stay in extrutool.render
 
 from extrutool.render.features import RenderFeatures
 from extrutool.render.options import RenderOptions
@@ -19,10 +18,6 @@ BARE_MARCH = "bench/bare_march.frag"  # the march, wall normal and one light, wr
 ONE_READ = "bench/one_read.frag"  # the plane and one map read per pixel: the least any technique does
 
 Adjust = Callable[[RenderFeatures], RenderFeatures]
-
-# Like the renderer's own cache: per context, gone with it.
-# (The programs are moderngl objects, typed Any here: GL types stay in extrutool.render.)
-_programs: weakref.WeakKeyDictionary[Any, dict[tuple[str, RenderFeatures], Any]] = weakref.WeakKeyDictionary()
 
 
 class VariantRenderer(SceneRenderer):
@@ -44,7 +39,7 @@ class VariantRenderer(SceneRenderer):
         if self._adjust is None and self._fragment == SURFACE:
             return super()._program(features)
         key = (self._fragment, (self._adjust(features) if self._adjust else features).canonical())
-        programs = _programs.setdefault(self.ctx, {})
+        programs = self.ctx.__dict__.setdefault("_extrutool_bench_programs", {})  # per context, as the renderer's
         if key not in programs:
             programs[key] = self.ctx.program(
                 vertex_shader=compose("surface.vert", key[1]), fragment_shader=compose(key[0], key[1])

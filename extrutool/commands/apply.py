@@ -9,8 +9,6 @@ from extrutool.core.errors import UsageError
 from extrutool.core.march import DEFAULT_MAX_STEPS
 from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial
 
-HELP = "Apply an extrusion map to a mesh with UVs and write glTF 2.0 binary."
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     arguments.add_limit_arguments(parser)

@@ -9,8 +9,6 @@ from extrutool.baking.bake import DEFAULT_MAX_DISTANCE, DEFAULT_THRESHOLD
 from extrutool.baking.extrusion_map import DISTANCE_METHODS, PNG_BITS, bits_for_path
 from extrutool.commands import arguments
 
-HELP = "Bake a shape image into an RGBA extrusion map (shape, distance, gradient)."
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     arguments.add_limit_arguments(parser)

@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-HELP = "Measure what accuracy costs in time; write the reports to docs/."
-
 #: Suite name -> its module in extrutool.bench (each has ``run(folder, quick=, log=)``).
 SUITES = {
     "bake": "bake_bench",
     "effects": "effects_bench",
     "goldens": "goldens_bench",
     "render": "render_bench",
+    "startup": "startup_bench",
     "unwrap": "unwrap_bench",
 }
 
@@ -24,7 +23,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="bake: distance methods, stages, accuracy (the paper's Table 1); "
         "effects: the renderer's frame time with each effect on; goldens: which image metric tells a "
         "regression from rasteriser noise; render: every technique's accuracy against "
-        "time (the paper's Table 2); unwrap: xatlas unwrapping time and atlas quality",
+        "time (the paper's Table 2); startup: how long `extrutool --help` and `extrutool validate` take to start; "
+        "unwrap: xatlas unwrapping time and atlas quality",
     )
     parser.add_argument("--quick", action="store_true", help="a small subset, for a quick look or a test")
     parser.add_argument(

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "Run the whole pipeline on the built-in assets."
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(

@@ -1,6 +1,6 @@
 """The ``extrutool`` command: a thin layer over the library, whose defaults it shows.
 
-Each command is a module beside this one (``HELP``, ``add_arguments(parser)``, ``run(args)``),
+Each command is a module beside this one (``add_arguments(parser)``, ``run(args)``),
 imported only when it is the command given: ``extrutool --help`` loads none of them, and a
 command loads the heavy libraries only when it runs.
 
@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from extrutool._version import __version__
 from extrutool.core.errors import ExtrutoolError, ExtrutoolWarning
 
-#: Command name -> (its module, its one-line help: the module's HELP, listed without importing it).
+#: Command name -> (its module, its one-line help): the help is here so that listing the commands
+#: imports none of them.
 COMMANDS = {
     "bake": (
         "extrutool.commands.bake",

@@ -11,8 +11,6 @@ from extrutool.core.errors import UsageError
 from extrutool.render.features import DEBUG_VIEWS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 from extrutool.render.options import RenderOptions
 
-HELP = "Render a glTF asset headless (EGL) to an RGBA PNG."
-
 _view_count = arguments.bounded(int, lambda v: 1 <= v <= 360, "must be between 1 and 360")
 _refine_steps = arguments.bounded(
     int, lambda v: 0 <= v <= MAX_REFINE_STEPS, f"must be between 0 and {MAX_REFINE_STEPS}"

@@ -6,8 +6,6 @@ import argparse
 
 from extrutool.commands import arguments
 
-HELP = "UV-unwrap a mesh with xatlas (charts and packing) and write glTF 2.0 binary."
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     arguments.add_limit_arguments(parser)

@@ -11,8 +11,6 @@ import json
 from extrutool.commands import arguments
 from extrutool.core.errors import ExtrutoolError
 
-HELP = "Check an asset: the Khronos glTF-Validator and extrutool's material schema."
-
 
 class CheckFailed(ExtrutoolError):
     """A check that found problems (already printed): exit 1, no further message."""

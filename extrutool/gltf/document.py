@@ -5,6 +5,9 @@ trimesh) becomes one :class:`Document`: the parsed glTF with every bufferView an
 into a single binary buffer, so steps can read accessors and append new data, and the result
 is written as one self-contained .glb. Nodes, materials, textures, extras, animations and
 skins are left exactly as they were; only what a step changes is touched.
+
+OBJ, PLY and STL files are read by :mod:`extrutool.gltf.mesh_files`; dropping accessors a step
+has replaced is :mod:`extrutool.gltf.prune`.
 """
 
 from __future__ import annotations
@@ -20,10 +23,9 @@ import pygltflib
 from extrutool._version import __version__
 from extrutool.core.errors import InputError, UsageError
 from extrutool.core.fileio import readable_file, write_bytes_atomic
-from extrutool.core.images import check_image_header, encode_image
+from extrutool.core.images import encode_image
 from extrutool.gltf.checks import check_asset_input
-from extrutool.gltf.constants import ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER, SUPPORTED_REQUIRED_EXTENSIONS
-from extrutool.gltf.mesh import checked_arrays, given_normals, load_trimesh_scene, vertex_normals
+from extrutool.gltf.constants import ARRAY_BUFFER, SUPPORTED_REQUIRED_EXTENSIONS
 from extrutool.gltf.reader import GltfReader, read_gltf_file
 
 GLTF_SUFFIXES = (".glb", ".gltf")
@@ -223,115 +225,10 @@ def load_document(path: str | os.PathLike[str]) -> Document:
         if unsupported:
             raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
     else:
-        return _mesh_file_document(p, suffix)
+        from extrutool.gltf.mesh_files import mesh_file_document  # it imports this module
+
+        return mesh_file_document(p, suffix)
     return _consolidated(gltf, blob, p)
-
-
-def _mesh_file_document(path: Path, suffix: str) -> Document:
-    """An OBJ, PLY or STL file as a document: one node per mesh, with the attributes the file
-    has (positions; normals, texture coordinates and vertex colours when given) and, for OBJ,
-    the diffuse colour and texture of its MTL materials. Nothing is invented: trimesh's own
-    export would add a placeholder material and texture to a file that has none."""
-    import trimesh
-
-    if suffix == ".obj":
-        _check_obj_textures(path)
-    scene = load_trimesh_scene(path)  # refuses a misnamed file (a PNG read as OBJ has no faces)
-    text = path.read_bytes()[:1_000_000].decode("latin-1") if suffix == ".obj" else ""
-    has_mtl = "mtllib" in text
-    document = empty_document(path)
-    gltf = document.gltf
-    materials: dict[int, int] = {}
-    for node_name in scene.graph.nodes_geometry:
-        matrix, geometry_name = scene.graph[node_name]
-        geometry = scene.geometry[geometry_name]
-        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
-            continue
-        vertices, faces = checked_arrays(geometry, str(node_name), path)
-        attributes = pygltflib.Attributes(POSITION=document.add_accessor(vertices.astype(np.float32), bounds=True))
-        given = given_normals(geometry, len(vertices), str(node_name), path)
-        if given is not None:
-            length = np.linalg.norm(given, axis=1, keepdims=True)
-            normals = np.where(length > 1e-12, given / np.maximum(length, 1e-30), vertex_normals(vertices, faces))
-            attributes.NORMAL = document.add_accessor(normals.astype(np.float32))
-        visual = geometry.visual
-        uv = getattr(visual, "uv", None)
-        if uv is not None and len(uv) == len(vertices):
-            uv = np.asarray(uv, np.float64)
-            if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
-                raise InputError(f"mesh {node_name!r} has texture coordinates with fewer than 2 components", path)
-            if not np.isfinite(uv).all():
-                raise InputError(f"mesh {node_name!r} has NaN or infinite texture coordinates", path)
-            # trimesh keeps OBJ's bottom-left UV origin for every format; glTF's is top-left.
-            attributes.TEXCOORD_0 = document.add_accessor(
-                np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]).astype(np.float32)
-            )
-        if getattr(visual, "kind", None) == "vertex":
-            colors = np.asarray(visual.vertex_colors, np.uint8)
-            if len(colors) == len(vertices):
-                attributes.COLOR_0 = document.add_accessor(colors[:, :4].copy(), normalized=True)
-        primitive = pygltflib.Primitive(
-            attributes=attributes,
-            indices=document.add_accessor(faces.reshape(-1).astype(np.uint32), target=ELEMENT_ARRAY_BUFFER),
-        )
-        material = getattr(visual, "material", None)
-        if has_mtl and material is not None:
-            key = id(material)
-            if key not in materials:
-                materials[key] = _obj_material(document, material, "map_Kd" in _mtl_text(path, text))
-            primitive.material = materials[key]
-        gltf.meshes.append(pygltflib.Mesh(name=str(geometry_name), primitives=[primitive]))
-        node = pygltflib.Node(mesh=len(gltf.meshes) - 1, name=str(node_name))
-        matrix = np.asarray(matrix, np.float64)
-        if not np.allclose(matrix, np.eye(4)):
-            node.matrix = matrix.T.reshape(-1).tolist()
-        gltf.nodes.append(node)
-        gltf.scenes[0].nodes.append(len(gltf.nodes) - 1)
-    if not gltf.meshes:
-        raise InputError("mesh has no triangles", path)
-    return document
-
-
-def _check_obj_textures(path: Path) -> None:
-    """trimesh decodes an OBJ's MTL textures itself (with PIL, which only warns of bombs): read
-    each one's header first, against the image limits. Files outside the OBJ's folder are not
-    looked at (trimesh does not load them either)."""
-    text = path.read_bytes()[:1_000_000].decode("latin-1")
-    folder = path.parent.resolve()
-    for line in _mtl_text(path, text).splitlines():
-        words = line.split()
-        if not words or not words[0].lower().startswith("map_") or len(words) < 2:
-            continue
-        texture = (folder / words[-1]).resolve()
-        if folder in texture.parents and texture.is_file():
-            check_image_header(texture, path, f"texture {words[-1]!r}")
-
-
-def _mtl_text(path: Path, obj_text: str) -> str:
-    texts = []
-    for line in obj_text.splitlines():
-        if line.startswith("mtllib"):
-            library = (path.parent / line.split(None, 1)[1].strip()).resolve()
-            if path.parent.resolve() in library.parents and library.is_file():
-                texts.append(library.read_text("latin-1")[:1_000_000])
-    return "\n".join(texts)
-
-
-def _obj_material(document: Document, material: object, textured: bool) -> int:
-    """A glTF material from an OBJ (MTL) material: diffuse colour, and its texture if it has one."""
-    diffuse = np.asarray(getattr(material, "diffuse", (204, 204, 204, 255)), np.float64).reshape(-1)[:4]
-    factor = (diffuse / 255.0 if diffuse.max() > 1.0 else diffuse).clip(0.0, 1.0).tolist()
-    factor = (factor + [1.0] * 4)[:4]
-    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=factor, metallicFactor=0.0, roughnessFactor=0.9)
-    image = getattr(material, "image", None)
-    if textured and image is not None:
-        pbr.baseColorFactor = [1.0, 1.0, 1.0, factor[3]]
-        document.gltf.textures.append(
-            pygltflib.Texture(source=document.add_png(np.asarray(image.convert("RGBA")), "diffuse"))
-        )
-        pbr.baseColorTexture = pygltflib.TextureInfo(index=len(document.gltf.textures) - 1)
-    document.gltf.materials.append(pygltflib.Material(name=getattr(material, "name", None), pbrMetallicRoughness=pbr))
-    return len(document.gltf.materials) - 1
 
 
 def triangle_primitives(document: Document) -> list[tuple[int, int, pygltflib.Primitive]]:
@@ -362,101 +259,3 @@ def attribute_names(primitive: pygltflib.Primitive) -> list[str]:
     # instance attributes, and nothing else on the object is an integer.
     values = vars(primitive.attributes).items()
     return [name for name, value in values if isinstance(value, int) and not isinstance(value, bool)]
-
-
-#: Extensions known to reference no accessors or bufferViews: pruning is safe alongside them.
-_PRUNE_SAFE_EXTENSIONS = frozenset(
-    {
-        "KHR_texture_transform",
-        "KHR_materials_unlit",
-        "KHR_materials_emissive_strength",
-        "KHR_materials_ior",
-        "KHR_materials_specular",
-        "KHR_materials_clearcoat",
-        "KHR_materials_sheen",
-        "KHR_materials_transmission",
-        "KHR_materials_volume",
-        "KHR_materials_iridescence",
-        "KHR_materials_anisotropy",
-        "KHR_lights_punctual",
-        "KHR_mesh_quantization",
-        "KHR_texture_basisu",
-        "EXT_texture_webp",
-    }
-)
-
-
-def _accessor_references(gltf: pygltflib.GLTF2):
-    """(owner, key) pairs through which the document refers to accessors; owner[key] or getattr."""
-    for mesh in gltf.meshes:
-        for primitive in mesh.primitives:
-            for name in attribute_names(primitive):
-                yield primitive.attributes, name
-            if primitive.indices is not None:
-                yield primitive, "indices"
-            for target in primitive.targets or []:
-                for key in target:
-                    yield target, key
-    for skin in gltf.skins or []:
-        if skin.inverseBindMatrices is not None:
-            yield skin, "inverseBindMatrices"
-    for animation in gltf.animations or []:
-        for sampler in animation.samplers or []:
-            yield sampler, "input"
-            yield sampler, "output"
-
-
-def _get(owner, key):
-    return owner[key] if isinstance(owner, dict) else getattr(owner, key)
-
-
-def _put(owner, key, value) -> None:
-    if isinstance(owner, dict):
-        owner[key] = value
-    else:
-        setattr(owner, key, value)
-
-
-def prune(document: Document, candidates: set[int]) -> bool:
-    """Drop the ``candidates`` accessors nothing refers to any more, then unreferenced
-    bufferViews, and compact the binary buffer. Skipped (returns False) when the document uses
-    an extension that might refer to accessors in ways this does not know."""
-    gltf = document.gltf
-    if set(gltf.extensionsUsed or []) - _PRUNE_SAFE_EXTENSIONS:
-        return False
-    used = {_get(owner, key) for owner, key in _accessor_references(gltf)}
-    kept = [index for index in range(len(gltf.accessors)) if index in used or index not in candidates]
-    renumber = {old: new for new, old in enumerate(kept)}
-    for owner, key in list(_accessor_references(gltf)):
-        _put(owner, key, renumber[_get(owner, key)])
-    gltf.accessors = [gltf.accessors[index] for index in kept]
-
-    views_used = {a.bufferView for a in gltf.accessors if a.bufferView is not None}
-    for accessor in gltf.accessors:
-        if accessor.sparse is not None:
-            views_used |= {accessor.sparse.indices.bufferView, accessor.sparse.values.bufferView}
-    views_used |= {image.bufferView for image in gltf.images if image.bufferView is not None}
-    kept_views = [index for index in range(len(gltf.bufferViews)) if index in views_used]
-    view_number = {old: new for new, old in enumerate(kept_views)}
-    for accessor in gltf.accessors:
-        if accessor.bufferView is not None:
-            accessor.bufferView = view_number[accessor.bufferView]
-        if accessor.sparse is not None:
-            accessor.sparse.indices.bufferView = view_number[accessor.sparse.indices.bufferView]
-            accessor.sparse.values.bufferView = view_number[accessor.sparse.values.bufferView]
-    for image in gltf.images:
-        if image.bufferView is not None:
-            image.bufferView = view_number[image.bufferView]
-    blob = bytearray()
-    views = []
-    for index in kept_views:
-        view = gltf.bufferViews[index]
-        data = bytes(document.blob[view.byteOffset or 0 : (view.byteOffset or 0) + view.byteLength])
-        blob.extend(b"\0" * (-len(blob) % 4))
-        view.byteOffset = len(blob)
-        blob.extend(data)
-        views.append(view)
-    gltf.bufferViews = views
-    document.blob = blob
-    document._reader = None
-    return True

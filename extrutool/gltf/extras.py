@@ -1,6 +1,6 @@
 """The extrusion material: its parameters and their versioned schema in glTF ``extras``.
 
-Written under ``material.extras["extrutool"]``; see the README for the schema. Reading validates
+Written under ``material.extras["extrutool"]``; the schema is in docs/format.md. Reading validates
 every field, so an asset from a newer tool or a hand-edited file fails with a clear message
 instead of rendering garbage.
 """

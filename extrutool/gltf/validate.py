@@ -4,7 +4,9 @@ The Khronos validator is the npm package ``gltf-validator`` run by node; it is l
 ``EXTRUTOOL_NODE_MODULES``, then in a ``node_modules`` folder above this package (a source
 checkout after ``npm ci``); never in the working directory, whose code may not be trusted.
 Nothing is downloaded. The schema check reads the asset as the preview does: every material's
-``extras.extrutool`` validated field by field, every accessor bounds-checked.
+``extras.extrutool`` validated field by field, every accessor bounds-checked. It runs while node
+does, and this module imports what it needs (numpy, pygltflib, OpenImageIO) only once node has
+started, so ``extrutool validate`` takes little longer than the validator by itself.
 """
 
 from __future__ import annotations
@@ -19,7 +21,6 @@ from pathlib import Path
 from extrutool.core import limits
 from extrutool.core.errors import ExtrutoolError, InputError
 from extrutool.core.fileio import readable_file
-from extrutool.gltf.scene import load_scene
 
 VALIDATOR_PACKAGE = "gltf-validator"
 _SCRIPT = Path(__file__).with_name("gltf_validator.cjs")
@@ -84,24 +85,37 @@ def khronos_reports(paths: list[str | os.PathLike[str]]) -> list[dict]:
     files = [readable_file(path) for path in paths]
     if not files:
         return []
-    command, env = validator_invocation(files)
+    process = _start_validator(files)
     try:
-        done = subprocess.run(
-            command,
-            capture_output=True,
-            text=True,
-            timeout=_TIMEOUT_S + 5.0 * len(files),
-            env=env,
-            check=False,
-        )
+        return _validator_reports(process, files)
+    finally:
+        _stop(process)
+
+
+def _start_validator(files: list[Path]) -> subprocess.Popen[str]:
+    command, env = validator_invocation(files)
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+def _validator_reports(process: subprocess.Popen[str], files: list[Path]) -> list[dict]:
+    """The reports of a validator started by :func:`_start_validator` on ``files``, once it ends."""
+    try:
+        stdout, stderr = process.communicate(timeout=_TIMEOUT_S + 5.0 * len(files))
     except subprocess.TimeoutExpired:
         raise InputError(f"the glTF-Validator did not finish within {_TIMEOUT_S:g} s", files[0]) from None
-    reports = [json.loads(line) for line in done.stdout.splitlines() if line.strip()]
-    if done.returncode != 0 or len(reports) != len(files):
-        detail = done.stderr.strip().splitlines()
+    reports = [json.loads(line) for line in stdout.splitlines() if line.strip()]
+    if process.returncode != 0 or len(reports) != len(files):
+        detail = stderr.strip().splitlines()
         failed = files[min(len(reports), len(files) - 1)]
         raise InputError(f"the glTF-Validator could not read the file ({detail[-1][:200] if detail else '?'})", failed)
     return reports
+
+
+def _stop(process: subprocess.Popen[str]) -> None:
+    """Kill the validator if it still runs (a timeout, or an error while it ran) and reap it."""
+    if process.returncode is None:
+        process.kill()
+        process.communicate()
 
 
 def khronos_report(path: str | os.PathLike[str]) -> dict:
@@ -112,13 +126,18 @@ def khronos_report(path: str | os.PathLike[str]) -> dict:
 def validate(path: str | os.PathLike[str]) -> ValidationReport:
     """Both checks on one asset; raises only when the validator cannot run at all."""
     p = readable_file(path)
-    issues = khronos_report(p)["issues"]
-    problem, extruded = None, 0
-    if _has_extrutool_materials(p):  # a plain asset has no schema of ours to check
+    # node first: extrutool's own check, and importing what it needs, then run while node does.
+    process = _start_validator([p])
+    try:
         try:
-            extruded = sum(primitive.extrusion is not None for primitive in load_scene(p).primitives)
+            extruded, problem, unreadable = *schema_check(p), None
         except InputError as error:
-            problem = error.message
+            extruded, problem, unreadable = 0, None, error  # raised after the validator's verdict, which comes first
+        issues = _validator_reports(process, [p])[0]["issues"]
+    finally:
+        _stop(process)
+    if unreadable is not None:
+        raise unreadable
     return ValidationReport(
         p,
         issues["numErrors"],
@@ -129,6 +148,20 @@ def validate(path: str | os.PathLike[str]) -> ValidationReport:
         extruded,
         problem,
     )
+
+
+def schema_check(path: Path) -> tuple[int, str | None]:
+    """extrutool's half of :func:`validate`: the number of extruded primitives, and what is wrong
+    with the asset's extrutool materials (None when nothing is). Raises :class:`InputError` only
+    when the file cannot be read as glTF at all."""
+    if not _has_extrutool_materials(path):  # a plain asset has no schema of ours to check
+        return 0, None
+    from extrutool.gltf.scene import load_scene  # numpy, pygltflib, OpenImageIO: after node started
+
+    try:
+        return sum(primitive.extrusion is not None for primitive in load_scene(path).primitives), None
+    except InputError as error:
+        return 0, error.message
 
 
 def _has_extrutool_materials(path: Path) -> bool:

@@ -8,7 +8,6 @@ only, never uploads or read-back.
 from __future__ import annotations
 
 import time
-import weakref
 from dataclasses import dataclass, field, replace
 from types import TracebackType
 
@@ -26,9 +25,6 @@ from extrutool.render.options import RenderOptions
 from extrutool.render.programs import ProgramCache
 
 _VERTEX_FORMAT = ("3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv")
-# Programs belong to their context: a released context's cache goes with it, and a new context
-# never finds another's programs (an id() key could be reused by the next context).
-_caches: weakref.WeakKeyDictionary[moderngl.Context, ProgramCache] = weakref.WeakKeyDictionary()
 
 
 @dataclass(frozen=True)
@@ -87,10 +83,12 @@ def meets_other_surfaces(scene: Scene, primitive: Primitive) -> bool:
 
 
 def program_cache(ctx: moderngl.Context) -> ProgramCache:
-    """The program cache of ``ctx``."""
-    if ctx not in _caches:
-        _caches[ctx] = ProgramCache(ctx)
-    return _caches[ctx]
+    """The program cache of ``ctx``, kept on the context itself: it lives and dies with its
+    context, and a later context (which may reuse a freed one's id) starts with its own."""
+    cache = getattr(ctx, "_extrutool_programs", None)
+    if cache is None:
+        cache = ctx._extrutool_programs = ProgramCache(ctx)
+    return cache
 
 
 def _vertex_data(primitive: Primitive) -> tuple[bytes, bytes]:

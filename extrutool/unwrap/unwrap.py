@@ -23,7 +23,8 @@ import pygltflib
 
 from extrutool.core.errors import ExtrutoolWarning, InputError
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
-from extrutool.gltf.document import Document, attribute_names, primitive_indices, prune, triangle_primitives
+from extrutool.gltf.document import Document, attribute_names, primitive_indices, triangle_primitives
+from extrutool.gltf.prune import prune
 from extrutool.unwrap.options import UnwrapOptions
 
 _WORKER = Path(__file__).with_name("xatlas_worker.py")

@@ -1,0 +1,125 @@
+"""OBJ, PLY and STL files as :class:`~extrutool.gltf.document.Document`: read through trimesh,
+with an OBJ's MTL materials (diffuse colour and texture) carried over and nothing invented.
+
+Imported by ``load_document`` only when it is given such a file: a glTF input never loads it.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+
+from extrutool.core.errors import InputError
+from extrutool.core.images import check_image_header
+from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
+from extrutool.gltf.document import Document, empty_document
+from extrutool.gltf.mesh import checked_arrays, decode_mesh_text, given_normals, load_trimesh_scene, vertex_normals
+
+
+def mesh_file_document(path: Path, suffix: str) -> Document:
+    """An OBJ, PLY or STL file as a document: one node per mesh, with the attributes the file
+    has (positions; normals, texture coordinates and vertex colours when given) and, for OBJ,
+    the diffuse colour and texture of its MTL materials. Nothing is invented: trimesh's own
+    export would add a placeholder material and texture to a file that has none."""
+    import trimesh
+
+    if suffix == ".obj":
+        _check_obj_textures(path)
+    scene = load_trimesh_scene(path)  # refuses a misnamed file (a PNG read as OBJ has no faces)
+    text = decode_mesh_text(path.read_bytes()[:1_000_000]) if suffix == ".obj" else ""
+    has_mtl = "mtllib" in text
+    document = empty_document(path)
+    gltf = document.gltf
+    materials: dict[int, int] = {}
+    for node_name in scene.graph.nodes_geometry:
+        matrix, geometry_name = scene.graph[node_name]
+        geometry = scene.geometry[geometry_name]
+        if not isinstance(geometry, trimesh.Trimesh) or len(geometry.faces) == 0:
+            continue
+        vertices, faces = checked_arrays(geometry, str(node_name), path)
+        attributes = pygltflib.Attributes(POSITION=document.add_accessor(vertices.astype(np.float32), bounds=True))
+        given = given_normals(geometry, len(vertices), str(node_name), path)
+        if given is not None:
+            length = np.linalg.norm(given, axis=1, keepdims=True)
+            normals = np.where(length > 1e-12, given / np.maximum(length, 1e-30), vertex_normals(vertices, faces))
+            attributes.NORMAL = document.add_accessor(normals.astype(np.float32))
+        visual = geometry.visual
+        uv = getattr(visual, "uv", None)
+        if uv is not None and len(uv) == len(vertices):
+            uv = np.asarray(uv, np.float64)
+            if uv.ndim != 2 or uv.shape[1] < 2:  # an OBJ "vt" line with one number
+                raise InputError(f"mesh {node_name!r} has texture coordinates with fewer than 2 components", path)
+            if not np.isfinite(uv).all():
+                raise InputError(f"mesh {node_name!r} has NaN or infinite texture coordinates", path)
+            # trimesh keeps OBJ's bottom-left UV origin for every format; glTF's is top-left.
+            attributes.TEXCOORD_0 = document.add_accessor(
+                np.column_stack([uv[:, 0], 1.0 - uv[:, 1]]).astype(np.float32)
+            )
+        if getattr(visual, "kind", None) == "vertex":
+            colors = np.asarray(visual.vertex_colors, np.uint8)
+            if len(colors) == len(vertices):
+                attributes.COLOR_0 = document.add_accessor(colors[:, :4].copy(), normalized=True)
+        primitive = pygltflib.Primitive(
+            attributes=attributes,
+            indices=document.add_accessor(faces.reshape(-1).astype(np.uint32), target=ELEMENT_ARRAY_BUFFER),
+        )
+        material = getattr(visual, "material", None)
+        if has_mtl and material is not None:
+            key = id(material)
+            if key not in materials:
+                materials[key] = _obj_material(document, material, "map_Kd" in _mtl_text(path, text))
+            primitive.material = materials[key]
+        gltf.meshes.append(pygltflib.Mesh(name=str(geometry_name), primitives=[primitive]))
+        node = pygltflib.Node(mesh=len(gltf.meshes) - 1, name=str(node_name))
+        matrix = np.asarray(matrix, np.float64)
+        if not np.allclose(matrix, np.eye(4)):
+            node.matrix = matrix.T.reshape(-1).tolist()
+        gltf.nodes.append(node)
+        gltf.scenes[0].nodes.append(len(gltf.nodes) - 1)
+    if not gltf.meshes:
+        raise InputError("mesh has no triangles", path)
+    return document
+
+
+def _check_obj_textures(path: Path) -> None:
+    """trimesh decodes an OBJ's MTL textures itself (with PIL, which only warns of bombs): read
+    each one's header first, against the image limits. Files outside the OBJ's folder are not
+    looked at (trimesh does not load them either)."""
+    text = decode_mesh_text(path.read_bytes()[:1_000_000])
+    folder = path.parent.resolve()
+    for line in _mtl_text(path, text).splitlines():
+        words = line.split()
+        if not words or not words[0].lower().startswith("map_") or len(words) < 2:
+            continue
+        texture = (folder / words[-1]).resolve()
+        if folder in texture.parents and texture.is_file():
+            check_image_header(texture, path, f"texture {words[-1]!r}")
+
+
+def _mtl_text(path: Path, obj_text: str) -> str:
+    texts = []
+    for line in obj_text.splitlines():
+        if line.startswith("mtllib"):
+            library = (path.parent / line.split(None, 1)[1].strip()).resolve()
+            if path.parent.resolve() in library.parents and library.is_file():
+                texts.append(decode_mesh_text(library.read_bytes())[:1_000_000])
+    return "\n".join(texts)
+
+
+def _obj_material(document: Document, material: object, textured: bool) -> int:
+    """A glTF material from an OBJ (MTL) material: diffuse colour, and its texture if it has one."""
+    diffuse = np.asarray(getattr(material, "diffuse", (204, 204, 204, 255)), np.float64).reshape(-1)[:4]
+    factor = (diffuse / 255.0 if diffuse.max() > 1.0 else diffuse).clip(0.0, 1.0).tolist()
+    factor = (factor + [1.0] * 4)[:4]
+    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=factor, metallicFactor=0.0, roughnessFactor=0.9)
+    image = getattr(material, "image", None)
+    if textured and image is not None:
+        pbr.baseColorFactor = [1.0, 1.0, 1.0, factor[3]]
+        document.gltf.textures.append(
+            pygltflib.Texture(source=document.add_png(np.asarray(image.convert("RGBA")), "diffuse"))
+        )
+        pbr.baseColorTexture = pygltflib.TextureInfo(index=len(document.gltf.textures) - 1)
+    document.gltf.materials.append(pygltflib.Material(name=getattr(material, "name", None), pbrMetallicRoughness=pbr))
+    return len(document.gltf.materials) - 1
