@@ -1,8 +1,8 @@
 """pytest entry point (``pytest11``) for extrutool's golden render tests.
 
 It imports nothing of extrutool until a test asks for the ``extrutool_golden`` fixture, so a
-test suite that never uses it pays nothing for it (extrutool's import brings numba, OpenCV and
-OpenImageIO) and cannot be broken by it. The fixture's work is
+test suite that never uses it pays nothing for it (rendering brings numpy, OpenImageIO and
+moderngl) and cannot be broken by it. The fixture's work is
 :class:`extrutool.testing.pytest_plugin.GoldenRenders`.
 """
 

@@ -15,7 +15,7 @@
 //   depth) is the stored distance B, narrowed for the texel's extent: the cone map is the
 //   extrusion map's own channel. Rays that run out of steps are hits only next to the shape.
 // - relaxed cone stepping (Policarpo and Oliveira 2007): wider cones that a ray leaving their
-//   apex crosses the surface at most once in (extrutool.cones bakes them: the distance to the
+//   apex crosses the surface at most once in (extrutool.baking.cones bakes them: the distance to the
 //   far side of the first prism met, the least over directions), so a step may land inside the
 //   solid; then binary search.
 //
@@ -26,7 +26,7 @@
 
 const int BINARY_STEPS = 6;  // relief mapping's usual binary search
 #if FEATURE_TECHNIQUE == TECHNIQUE_RELAXED_CONE
-uniform sampler2D u_relaxed_cones;  // relaxed cone ratios in texels per unit of depth (extrutool.cones)
+uniform sampler2D u_relaxed_cones;  // relaxed cone ratios in texels per unit of depth (extrutool.baking.cones)
 #endif
 
 // The height field: depth 0 in the shape, 1 outside, read from the shape channel as stored

@@ -123,7 +123,6 @@ NEGATIVE_VALUES = [
     ("preview", "--up", "-1,0,0", "up", (-1.0, 0.0, 0.0)),
     ("preview", "--light", "-1,-1,1", "light", ((-1.0, -1.0, 1.0),)),
     ("apply", "--color", "-0,0.5,1", "base_color", (0.0, 0.5, 1.0, 1.0)),
-    ("apply", "--tiles", "2,0.5", "tiles", (2.0, 0.5)),
 ]
 
 

@@ -87,11 +87,18 @@ def test_no_module_imports_the_package_init():
 
 
 def test_gltf_codes_are_declared_once():
-    """glTF's numeric codes and extension names live in extrutool/gltf/constants.py alone."""
-    declared = re.compile(r"^(ARRAY_BUFFER|ELEMENT_ARRAY_BUFFER|NEAREST|LINEAR|REPEAT|TEXTURE_TRANSFORM)\b.*=", re.M)
+    """glTF's numeric codes, extension names and file suffixes live in extrutool/gltf/constants.py
+    alone: no other module assigns one of its names or spells one of its codes out."""
+    from extrutool.gltf import constants
+
+    names = [name for name in vars(constants) if name.isupper()]
+    assigned = re.compile(rf"^({'|'.join(names)})\b[^=\n]*=[^=]", re.M)
+    codes = r"\b(51(20|21|22|23|25|26)|3496[23]|9728|9729|9987|10497)\b"  # componentTypes, targets, samplers
+    spelled = re.compile(rf"{codes}|\(None, 4\)|\"KHR_(texture_transform|mesh_quantization)\"")
     elsewhere = [
-        str(path.relative_to(ROOT))
+        f"{path.relative_to(ROOT)}: {match.group(0)}"
         for path in PACKAGE.rglob("*.py")
-        if path.name != "constants.py" and declared.search(path.read_text())
+        if path.name != "constants.py"
+        for match in (*assigned.finditer(path.read_text()), *spelled.finditer(path.read_text()))
     ]
     assert not elsewhere, elsewhere

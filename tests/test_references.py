@@ -45,6 +45,32 @@ def test_docstring_references_name_real_objects(where, reference):
         pytest.fail(f"{where}: {reference} does not exist ({error})")
 
 
+#: A dotted name in prose: extrutool and at least one attribute (a module, or an API name).
+DOTTED = re.compile(r"(?<![\w/.-])(extrutool(?:\.[A-Za-z_]\w*)+)")
+
+
+def _prose() -> list[Path]:
+    generated = re.compile(r"bench-.*\.md$")  # written by the benches: their own words
+    docs = [path for path in (ROOT / "docs").glob("*.md") if not generated.match(path.name)]
+    shaders = [path for path in (ROOT / "shaders").rglob("*") if path.suffix in (".glsl", ".frag", ".vert")]
+    return [ROOT / "README.md", ROOT / "assets" / "README.md", *docs, *shaders]
+
+
+def _dotted_names() -> list[tuple[str, str]]:
+    found = []
+    for source in _prose():
+        found.extend((str(source.relative_to(ROOT)), name.rstrip(".")) for name in DOTTED.findall(source.read_text()))
+    return sorted(set(found))
+
+
+@pytest.mark.parametrize(("where", "name"), _dotted_names())
+def test_names_in_docs_and_shaders_exist(where, name):
+    try:
+        _resolve(name)
+    except (ImportError, AttributeError) as error:
+        pytest.fail(f"{where}: {name} does not exist ({error})")
+
+
 def _cited_paths() -> list[tuple[str, str]]:
     sources = [*(ROOT / "shaders").rglob("*.*"), ROOT / "README.md", *(ROOT / "docs").glob("*.md")]
     found = []

@@ -48,6 +48,12 @@ def plane(tmp_path_factory):
         ({"eye": (0.0, float("nan"), 1.0)}, "eye must be three finite numbers"),
         ({"up": (0.0, 0.0, 0.0)}, "up must not be zero"),
         ({"fov_deg": 180.0}, "field of view"),
+        ({"fov_deg": "40"}, "field of view must be a number"),
+        ({"fov_deg": True}, "field of view must be a number"),
+        ({"size": (64, 64, 3)}, "image size must be"),
+        ({"shadows": "no"}, "shadows must be True or False"),
+        ({"eye": (1.0, 1.0, 1.0), "target": (1.0, 1.0, 1.0)}, "eye and target must differ"),
+        ({"camera": (1.0, 2.0, 3.0)}, "camera must be an extrutool.Camera"),
     ],
 )
 def test_options_are_checked_when_made(changes, message):
@@ -66,6 +72,43 @@ def test_options_normalise_what_they_are_given():
     assert RenderOptions.of(None) == RenderOptions()
     with pytest.raises(extrutool.UsageError, match=r"unknown render option.*fov"):
         RenderOptions.of(None, fov=30)
+
+
+def test_options_take_numpy_values_as_python_ones():
+    """Pipelines compute sizes, budgets and light directions with numpy: they are the same options."""
+    given = RenderOptions(
+        size=(np.int64(64), np.int32(32)),
+        refine_steps=np.int32(2),
+        max_steps=np.int64(30),
+        fov_deg=np.float32(40.0),
+        light=np.array([[1.0, 2.0, 3.0], [0.0, 1.0, 0.0]]),
+        eye=np.array([1.0, 2.0, 3.0]),
+    )
+    plain = RenderOptions(
+        size=(64, 32), refine_steps=2, max_steps=30, fov_deg=40.0, light=[(1, 2, 3), (0, 1, 0)], eye=(1, 2, 3)
+    )
+    assert given == plain
+    assert RenderOptions(light=[np.array([0.0, 0.0, 1.0])]).light == ((0.0, 0.0, 1.0),)
+    assert RenderOptions(light=np.array([0.0, 0.0, 1.0])).light_count == 1
+
+
+def test_a_camera_that_cannot_be_made_is_refused_before_any_gl(plane, monkeypatch):
+    """An eye on the asset's own centre cannot look at it: a usage error before the preview opens
+    a GL context or uploads anything (here, with no GL at all)."""
+    import extrutool.render.renderer as renderer
+
+    def no_gl(*args, **kwargs):
+        raise AssertionError("the preview reached the renderer")
+
+    monkeypatch.setattr(renderer, "render_frame", no_gl)
+    monkeypatch.setattr(renderer.SceneRenderer, "__init__", no_gl)
+    centre = tuple(float(c) for c in extrutool.load_scene(plane[64]).bounds.mean(axis=0))
+    for call in (
+        lambda: extrutool.preview(plane[64], eye=centre),
+        lambda: extrutool.preview_stats(plane[64], eye=centre),
+    ):
+        with pytest.raises(extrutool.UsageError):
+            call()
 
 
 def test_the_preview_takes_options_or_keywords_alike(gl, plane):

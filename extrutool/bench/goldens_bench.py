@@ -1,6 +1,6 @@
 """``extrutool bench goldens``: which image metric tells a real regression from rasteriser noise.
 
-The paper's figure scenes (:func:`figure_scenes`) rendered as goldens on llvmpipe,
+The paper's figure scenes (:func:`extrutool.demo.demo.figure_scenes`) rendered as goldens on llvmpipe,
 then three renders of each that a golden test must judge: the same scene on Mesa's softpipe (an
 independent software rasteriser: harmless noise, which must pass), the camera turned by one
 degree round its target, and every extrusion 2% deeper (regressions, which must fail). For each,

@@ -7,11 +7,12 @@ import json
 from pathlib import Path
 
 from extrutool.commands import arguments
+from extrutool.core.camera import MAX_ORBIT_VIEWS
 from extrutool.core.errors import UsageError
 from extrutool.render.features import DEBUG_VIEWS, MAX_LIGHTS, MAX_REFINE_STEPS, TECHNIQUES, WALL_NORMALS
 from extrutool.render.options import RenderOptions
 
-_view_count = arguments.bounded(int, lambda v: 1 <= v <= 360, "must be between 1 and 360")
+_view_count = arguments.bounded(int, lambda v: 1 <= v <= MAX_ORBIT_VIEWS, f"must be between 1 and {MAX_ORBIT_VIEWS}")
 _refine_steps = arguments.bounded(
     int, lambda v: 0 <= v <= MAX_REFINE_STEPS, f"must be between 0 and {MAX_REFINE_STEPS}"
 )

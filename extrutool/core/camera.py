@@ -16,6 +16,7 @@ import numpy as np
 from extrutool.core.errors import UsageError
 
 DEFAULT_FOV_DEG = 35.0
+MAX_ORBIT_VIEWS = 360  # views of one orbit (preview --orbit N)
 DEFAULT_UP = (0.0, 1.0, 0.0)
 #: The direction the auto-framed camera looks from: 35 degrees round from +Z towards +X and
 #: 30 degrees up, a three-quarter view that shows front, side and top of a box.
@@ -165,8 +166,8 @@ def orbit(
 ) -> dict[str, Camera]:
     """``count`` cameras evenly round the box ``bounds`` (2 x 3), each framing all of it, named
     ``orbit-000``...; the first looks from the default three-quarter direction's azimuth."""
-    if not 1 <= count <= 360:
-        raise UsageError(f"an orbit has 1 to 360 views, not {count}")
+    if not 1 <= count <= MAX_ORBIT_VIEWS:
+        raise UsageError(f"an orbit has 1 to {MAX_ORBIT_VIEWS} views, not {count}")
     centre = bounds.mean(axis=0)
     radius = max(float(np.linalg.norm(bounds[1] - bounds[0])) / 2.0, 1e-6)
     half_fov = math.radians(fov_deg) / 2.0

@@ -6,6 +6,7 @@ import pygltflib
 
 from extrutool.core import limits
 from extrutool.core.images import check_image_bytes
+from extrutool.gltf.constants import TRIANGLE_MODES
 from extrutool.gltf.extras import material_from_extras
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
 from extrutool.gltf.reader import GltfReader
@@ -16,7 +17,7 @@ def check_triangle_budget(reader: GltfReader, primitives: list[pygltflib.Primiti
     more triangles than the limit (each instance of a mesh counts)."""
     declared = 0
     for primitive in primitives:
-        if primitive.mode not in (None, 4) or primitive.attributes is None:
+        if primitive.mode not in TRIANGLE_MODES or primitive.attributes is None:
             continue
         source = primitive.indices if primitive.indices is not None else primitive.attributes.POSITION
         if source is not None:
@@ -49,7 +50,7 @@ def check_asset_input(reader: GltfReader) -> None:
     triangles = 0
     for index, mesh in enumerate(gltf.meshes or []):
         for number, primitive in enumerate(mesh.primitives):
-            if primitive.mode in (None, 4):
+            if primitive.mode in TRIANGLE_MODES:
                 triangles += len(primitive_mesh(reader, primitive, None, f"{mesh.name or index}/{number}").indices)
     if not triangles:
         raise reader.fail("asset has no triangles")

@@ -1,8 +1,15 @@
-"""glTF 2.0's numeric codes and the extension names extrutool reads or writes, declared once."""
+"""glTF 2.0's numeric codes, the extension names extrutool reads or writes, and the glTF file
+suffixes, declared once."""
+
+import numpy as np
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963  # bufferView targets
 NEAREST, LINEAR, LINEAR_MIPMAP_LINEAR, REPEAT = 9728, 9729, 9987, 10497  # sampler filters and wrap
-TRIANGLES = 4  # primitive mode (the default when a primitive gives none)
+TRIANGLE_MODES = (None, 4)  # primitive modes that are triangle lists: TRIANGLES, or no mode given
+
+#: Accessor componentType codes and the numpy types they decode to.
+COMPONENT_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+INDEX_COMPONENT_TYPES = (5121, 5123, 5125)  # unsigned byte, short and int: what indices may be
 
 TEXTURE_TRANSFORM = "KHR_texture_transform"
 MESH_QUANTIZATION = "KHR_mesh_quantization"
@@ -10,3 +17,5 @@ MESH_QUANTIZATION = "KHR_mesh_quantization"
 #: Extensions the readers understand; an asset *requiring* any other is refused. Quantized
 #: attributes (KHR_mesh_quantization) are integer accessors, which the reader converts anyway.
 SUPPORTED_REQUIRED_EXTENSIONS = frozenset({TEXTURE_TRANSFORM, MESH_QUANTIZATION})
+
+GLTF_SUFFIXES = (".glb", ".gltf")

@@ -25,21 +25,19 @@ from extrutool.core.errors import InputError, UsageError
 from extrutool.core.fileio import readable_file, write_bytes_atomic
 from extrutool.core.images import encode_image
 from extrutool.gltf.checks import check_asset_input
-from extrutool.gltf.constants import ARRAY_BUFFER, SUPPORTED_REQUIRED_EXTENSIONS
+from extrutool.gltf.constants import (
+    ARRAY_BUFFER,
+    COMPONENT_DTYPES,
+    GLTF_SUFFIXES,
+    SUPPORTED_REQUIRED_EXTENSIONS,
+    TRIANGLE_MODES,
+)
 from extrutool.gltf.reader import GltfReader, read_gltf_file
 
-GLTF_SUFFIXES = (".glb", ".gltf")
 MESH_FILE_SUFFIXES = (".obj", ".ply", ".stl")
 INPUT_SUFFIXES = GLTF_SUFFIXES + MESH_FILE_SUFFIXES
 
-_COMPONENT_TYPES = {
-    np.dtype(np.int8): 5120,
-    np.dtype(np.uint8): 5121,
-    np.dtype(np.int16): 5122,
-    np.dtype(np.uint16): 5123,
-    np.dtype(np.uint32): 5125,
-    np.dtype(np.float32): 5126,
-}
+_COMPONENT_TYPES = {np.dtype(dtype): code for code, dtype in COMPONENT_DTYPES.items()}
 _KINDS = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
 _ALL_TYPES = ("SCALAR", "VEC2", "VEC3", "VEC4", "MAT2", "MAT3", "MAT4")
 
@@ -236,7 +234,7 @@ def triangle_primitives(document: Document) -> list[tuple[int, int, pygltflib.Pr
     found = []
     for mesh_index, mesh in enumerate(document.gltf.meshes):
         for number, primitive in enumerate(mesh.primitives):
-            if primitive.mode in (None, 4):
+            if primitive.mode in TRIANGLE_MODES:
                 found.append((mesh_index, number, primitive))
     return found
 

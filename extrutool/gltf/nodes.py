@@ -8,6 +8,7 @@ import numpy as np
 import pygltflib
 
 from extrutool.core.errors import InputError
+from extrutool.gltf.constants import INDEX_COMPONENT_TYPES
 from extrutool.gltf.extras import ExtrusionMaterial
 from extrutool.gltf.mesh import SurfaceMesh, surface_mesh
 from extrutool.gltf.reader import GltfReader, finite_numbers
@@ -84,7 +85,7 @@ def primitive_mesh(
     count = len(positions)
     if primitive.indices is not None:
         index_type = reader.item(reader.gltf.accessors, primitive.indices, "accessor").componentType
-        if index_type not in (5121, 5123, 5125):
+        if index_type not in INDEX_COMPONENT_TYPES:
             raise reader.fail(f"primitive {name}: indices must be unsigned integers, not componentType {index_type}")
         indices = reader.accessor(primitive.indices, ("SCALAR",)).reshape(-1).astype(np.int64)
     else:

@@ -8,12 +8,13 @@ from typing import Any
 
 import pygltflib
 
+from extrutool.gltf.constants import MESH_QUANTIZATION, TEXTURE_TRANSFORM
 from extrutool.gltf.document import Document, attribute_names
 
 #: Extensions known to reference no accessors or bufferViews: pruning is safe alongside them.
 _PRUNE_SAFE_EXTENSIONS = frozenset(
     {
-        "KHR_texture_transform",
+        TEXTURE_TRANSFORM,
         "KHR_materials_unlit",
         "KHR_materials_emissive_strength",
         "KHR_materials_ior",
@@ -25,7 +26,7 @@ _PRUNE_SAFE_EXTENSIONS = frozenset(
         "KHR_materials_iridescence",
         "KHR_materials_anisotropy",
         "KHR_lights_punctual",
-        "KHR_mesh_quantization",
+        MESH_QUANTIZATION,
         "KHR_texture_basisu",
         "EXT_texture_webp",
     }

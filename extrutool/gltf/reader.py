@@ -19,9 +19,9 @@ from extrutool.core import limits
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import check_file_size, misnamed, readable_file
 from extrutool.core.images import decode_image_bytes
+from extrutool.gltf.constants import COMPONENT_DTYPES
 from extrutool.gltf.schema import check_document_types
 
-_COMPONENTS = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
@@ -111,7 +111,7 @@ class GltfReader:
         accessor = self.item(self.gltf.accessors, index, "accessor")
         if accessor.type not in expect:
             raise self.fail(f"accessor {index} has type {accessor.type}, expected {' or '.join(expect)}")
-        dtype = _COMPONENTS.get(accessor.componentType)
+        dtype = COMPONENT_DTYPES.get(accessor.componentType)
         if dtype is None:
             raise self.fail(f"accessor {index} has unknown componentType {accessor.componentType}")
         width, count = _WIDTHS[accessor.type], accessor.count or 0
@@ -143,7 +143,7 @@ class GltfReader:
         count = sparse.count or 0
         if sparse.indices is None or sparse.values is None:
             raise self.fail(f"accessor {index}: sparse needs both indices and values")
-        index_type = _COMPONENTS.get(sparse.indices.componentType)
+        index_type = COMPONENT_DTYPES.get(sparse.indices.componentType)
         if index_type not in (np.uint8, np.uint16, np.uint32) or count < 0 or count > len(values):
             raise self.fail(f"accessor {index}: sparse indices are malformed")
         where = self._packed(sparse.indices.bufferView, sparse.indices.byteOffset, index_type, 1, count, index)

@@ -18,7 +18,7 @@ from extrutool.core.errors import InputError
 from extrutool.core.fileio import readable_file
 from extrutool.gltf.cameras import node_camera
 from extrutool.gltf.checks import check_triangle_budget
-from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS
+from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS, TRIANGLE_MODES
 from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
 from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
@@ -123,7 +123,7 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
         if node.mesh is not None:
             mesh = reader.item(gltf.meshes, node.mesh, "mesh")
             for number, primitive in enumerate(mesh.primitives):
-                if primitive.mode not in (None, 4):
+                if primitive.mode not in TRIANGLE_MODES:
                     continue  # points and lines have no surface to extrude
                 color, extrusion, pixels, double_sided = resolve_material(primitive.material)
                 built = primitive_mesh(reader, primitive, extrusion, f"{mesh.name or node.mesh}/{number}")

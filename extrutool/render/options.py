@@ -8,6 +8,7 @@ OpenGL, so options are checked (and their errors reported) before a context exis
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from typing import Any
@@ -74,7 +75,10 @@ class RenderOptions:
 
     def __post_init__(self) -> None:
         set_field = object.__setattr__  # normalise in place: the value is frozen from here on
-        width, height = _integer(self.size[0], "image width"), _integer(self.size[1], "image height")
+        size = tuple(self.size) if isinstance(self.size, Sequence | np.ndarray) else ()
+        if len(size) != 2:
+            raise UsageError(f"image size must be (width, height), got {self.size!r}")
+        width, height = _integer(size[0], "image width"), _integer(size[1], "image height")
         if not (1 <= width <= MAX_IMAGE_SIDE and 1 <= height <= MAX_IMAGE_SIDE):
             raise UsageError(
                 f"image size must be between 1x1 and {MAX_IMAGE_SIDE}x{MAX_IMAGE_SIDE}, got {width}x{height}"
@@ -84,8 +88,18 @@ class RenderOptions:
             if getattr(self, name) is not None:
                 set_field(self, name, _vector(getattr(self, name), name))
         set_field(self, "up", _vector(self.up, "up", nonzero=True))
-        if not (math.isfinite(self.fov_deg) and 0.0 < self.fov_deg < 180.0):
+        if self.eye is not None and self.eye == self.target:
+            raise UsageError("the camera's eye and target must differ")
+        if self.camera is not None and not isinstance(self.camera, Camera):
+            raise UsageError(f"camera must be an extrutool.Camera, got {type(self.camera).__name__}")
+        fov = _number(self.fov_deg, "the field of view")
+        if not 0.0 < fov < 180.0:
             raise UsageError(f"the field of view must be between 0 and 180 degrees, got {self.fov_deg}")
+        set_field(self, "fov_deg", fov)
+        for name in ("shadows", "stats"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise UsageError(f"{name} must be True or False, got {getattr(self, name)!r}")
+            set_field(self, name, bool(getattr(self, name)))
         set_field(self, "light", _lights(self.light))
         if self.debug is not None and self.debug not in DEBUG_VIEWS:
             raise UsageError(f"unknown debug view {self.debug!r}; choose one of {', '.join(DEBUG_VIEWS)}")
@@ -109,14 +123,23 @@ class RenderOptions:
                 raise UsageError(f"the step budget must be 1 to {MAX_STEPS_LIMIT} steps, got {self.max_steps}")
             set_field(self, "max_steps", steps)
 
-    def view(self, bounds: np.ndarray) -> tuple[Camera, tuple[Vector, ...]]:
-        """The camera and light directions of a frame of a scene with these ``bounds``: as given,
-        or framing the bounds (and lit over the viewer's shoulder) where the options leave them out."""
+    @property
+    def light_count(self) -> int:
+        """How many lights a frame has: those given, or the one default light."""
+        return len(self.light) if self.light else 1
+
+    def resolved(self, bounds: np.ndarray) -> RenderOptions:
+        """These options for a scene with these ``bounds``, camera and lights made explicit: as
+        given, or framing the bounds (lit over the viewer's shoulder) where the options leave them
+        out. The previews resolve before they open a GL context, so a camera that cannot be made
+        is a usage error there, not after the upload."""
+        if self.camera is not None and self.light is not None:
+            return self
         width, height = self.size
         camera = self.camera or frame_bounds(
             bounds, width / height, eye=self.eye, target=self.target, up=self.up, fov_deg=self.fov_deg
         )
-        return camera, self.light or (default_light(camera),)
+        return replace(self, camera=camera, light=self.light or (default_light(camera),))
 
     @classmethod
     def of(cls, options: RenderOptions | None = None, **overrides: Any) -> RenderOptions:
@@ -138,30 +161,49 @@ def default_light(camera: Camera) -> Vector:
     return tuple(map(float, light / np.linalg.norm(light)))
 
 
+def _number(value: object, what: str) -> float:
+    """A finite real number (Python's or numpy's; not a bool, not text)."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise UsageError(f"{what} must be a number, got {value!r}")
+    if not math.isfinite(float(value)):
+        raise UsageError(f"{what} must be finite, got {value!r}")
+    return float(value)
+
+
 def _integer(value: object, what: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not float(value).is_integer():
+    """A whole number, given as an int or a float without a fraction (numpy's too)."""
+    try:
+        number = _number(value, what)
+    except UsageError:
+        number = None
+    if number is None or not number.is_integer():
         raise UsageError(f"{what} must be a whole number, got {value!r}")
-    return int(value)
+    return int(number)
 
 
 def _vector(value: object, what: str, *, nonzero: bool = False) -> Vector:
+    array = np.asarray(value, dtype=object).reshape(-1) if not isinstance(value, str) else np.empty(0)
     try:
-        numbers = tuple(float(v) for v in value)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        numbers = ()
-    if len(numbers) != 3 or not all(math.isfinite(v) for v in numbers):
+        values = tuple(_number(v, what) for v in array)
+    except UsageError:
+        values = ()
+    if len(values) != 3:
         raise UsageError(f"{what} must be three finite numbers, got {value!r}")
-    if nonzero and not any(numbers):
+    if nonzero and not any(values):
         raise UsageError(f"{what} must not be zero")
-    return numbers  # type: ignore[return-value]
+    return values  # type: ignore[return-value]
 
 
 def _lights(light: object) -> tuple[Vector, ...] | None:
-    """``None`` (the default light, placed once the camera is known), or the directions checked."""
+    """``None`` (the default light, placed once the camera is known), or the directions checked:
+    one direction of three numbers, or a list (or N x 3 array) of up to :data:`MAX_LIGHTS`."""
     if light is None:
         return None
-    items = list(light)  # type: ignore[call-overload]
-    directions = [items] if items and not isinstance(items[0], Sequence) else items
-    if not 1 <= len(directions) <= MAX_LIGHTS:
+    try:
+        array = np.asarray(light, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise UsageError(f"give 1 to {MAX_LIGHTS} light directions of three numbers each, got {light!r}") from None
+    directions = array.reshape(1, 3) if array.shape == (3,) else array
+    if directions.ndim != 2 or directions.shape[1] != 3 or not 1 <= len(directions) <= MAX_LIGHTS:
         raise UsageError(f"give 1 to {MAX_LIGHTS} light directions of three numbers each")
-    return tuple(_vector(direction, "a light direction", nonzero=True) for direction in directions)
+    return tuple(_vector(direction, "a light direction", nonzero=True) for direction in directions.tolist())

@@ -20,11 +20,9 @@ from extrutool.core.camera import STANDARD_VIEWS, Camera, standard_view
 from extrutool.core.camera import orbit as orbit_cameras
 from extrutool.core.errors import UsageError
 from extrutool.extrude.apply import ExtrudedAsset, asset_to_glb
+from extrutool.gltf.constants import GLTF_SUFFIXES
 from extrutool.gltf.scene import Scene, load_scene
 from extrutool.render.options import DEFAULT_FOV_DEG, RenderOptions
-
-#: What the renderer reads: a mesh in any other format is made an asset first ('extrutool apply').
-GLTF_SUFFIXES = (".glb", ".gltf")
 
 
 def as_scene(asset: Scene | ExtrudedAsset | str | os.PathLike[str]) -> Scene:
@@ -86,7 +84,7 @@ def preview_views(
         cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=chosen.fov_deg, up=chosen.up)
     from extrutool.render.renderer import SceneRenderer
 
-    views = {name: replace(chosen, camera=camera) for name, camera in cameras.items()}
+    views = {name: replace(chosen, camera=camera).resolved(scene.bounds) for name, camera in cameras.items()}
     with SceneRenderer(scene) as renderer:  # uploaded once for every view
         return {name: renderer.render(view).image for name, view in views.items()}
 
@@ -144,8 +142,8 @@ def preview(
     """
     from extrutool.render.renderer import render_frame
 
-    chosen = RenderOptions.of(options, **overrides)
-    return render_frame(as_scene(asset), chosen).image
+    scene = as_scene(asset)
+    return render_frame(scene, RenderOptions.of(options, **overrides).resolved(scene.bounds)).image
 
 
 def preview_stats(
@@ -160,8 +158,10 @@ def preview_stats(
     """
     from extrutool.render.renderer import SceneRenderer
 
-    chosen = RenderOptions.of(options, **overrides, stats=True)
-    with SceneRenderer(as_scene(asset)) as renderer:
+    overrides.pop("stats", None)  # measured whatever is asked: that is what this function is for
+    scene = as_scene(asset)
+    chosen = RenderOptions.of(options, **overrides, stats=True).resolved(scene.bounds)
+    with SceneRenderer(scene) as renderer:
         renderer.render(chosen)  # warm-up: compiles and first-draw set-up
         frame = renderer.render(chosen)
     covered = frame.image[..., 3] == 255  # the iterations view draws misses half transparent

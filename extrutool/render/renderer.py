@@ -53,7 +53,7 @@ def features_for(primitive: Primitive, options: RenderOptions | None = None, *, 
             shadows=options.shadows,
             refine=options.refine_steps,
             technique=options.technique,
-            lights=len(options.light) if options.light else 1,
+            lights=options.light_count,
             wall_normals=options.wall_normals,
         )
     )
@@ -225,10 +225,10 @@ class SceneRenderer:
             raise RuntimeError("this SceneRenderer was released")
         ctx = self.ctx
         width, height = options.size
-        camera, light_directions = options.view(self.scene.bounds)
-        camera = camera.with_clip_planes(self.scene.bounds)
+        options = options.resolved(self.scene.bounds)
+        camera = options.camera.with_clip_planes(self.scene.bounds)
         view_projection = camera.view_projection(width / height).astype(np.float32)
-        lights = np.asarray(light_directions, np.float64).reshape(-1, 3)
+        lights = np.asarray(options.light, np.float64).reshape(-1, 3)
         lights = (lights / np.linalg.norm(lights, axis=1, keepdims=True)).astype(np.float32)
         framebuffer = self._target(width, height, options.stats)
         try:

@@ -90,8 +90,9 @@ class GoldenRenders:
         options: RenderOptions | None = None,
         **overrides: Any,
     ) -> dict[str, Any]:
-        """The renders ``check`` compares, by view name (H x W x 4 uint8 each): ``options`` (default
-        :data:`DEFAULT_GOLDEN_SIZE` renders) with ``overrides`` applied, as ``preview`` takes them."""
+        """The renders ``check`` compares, by view name (H x W x 4 uint8 each): ``options`` with
+        ``overrides`` applied, as ``preview`` takes them. Without ``options``, the renders are
+        :data:`DEFAULT_GOLDEN_SIZE`; given options keep their own size."""
         from extrutool.render.preview import as_scene, named_views, preview_views
 
         chosen = RenderOptions.of(options or RenderOptions(size=DEFAULT_GOLDEN_SIZE), **overrides)
