@@ -1,7 +1,7 @@
 """``extrutool bench effects``: what each renderer effect costs in frame time.
 
 The paper's configuration (a plane filling most of a 1024 x 768 screen, a 512^2 map, a 30-step
-budget) is rendered with the bare march (``shaders/bare_march.frag``: the same march, wall
+budget) is rendered with the bare march (``shaders/bench/bare_march.frag``: the same march, wall
 normal and one light written straight, with none of the composed shader's conditional code),
 with the program a scene that enables no effect gets, and with each effect turned on by itself.
 Frames are timed round-robin (the order shuffled each round, so drift in the machine's speed

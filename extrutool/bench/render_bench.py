@@ -87,7 +87,7 @@ class Row:
     # The same frame with the march compiled out (the plane drawn, interpolated and lit): the work
     # every technique's frame does whatever its march costs. Timed in the same round-robin.
     floor_ms: float | None = None
-    # The plane drawn and the map read once per pixel, where the view ray enters it (one_read.frag):
+    # The plane drawn and the map read once per pixel, where the view ray enters it (shaders/bench/one_read.frag):
     # the least any technique here does, so no frame of theirs can be shorter. Same round-robin.
     one_read_ms: float | None = None
 
@@ -664,7 +664,8 @@ def _targets(
             "  - What no technique can change: every frame draws and lights the plane (the floor: the same "
             f"program with the march compiled out; median {statistics.median(floors):.0%} of extrusion mapping's "
             "frame) and reads the map at least once per pixel, where the view ray enters it (the one-read frame: "
-            f"one_read.frag, nothing more; median {statistics.median(reads):.0%}), both timed in the same "
+            f"shaders/bench/one_read.frag, nothing more; median {statistics.median(reads):.0%}), both timed in the "
+            "same "
             f"round-robin (pooled over the step budgets, per scene). In {out_of_reach} of these {len(ceilings)} "
             f"comparisons the other method's frame is under 3x the one-read frame (down to {min(ceilings):.2f}x), "
             f"so no technique, however it marched, could be 3x faster there; in {borderline} that ratio lies "
