@@ -20,6 +20,7 @@ import json
 import os
 import platform
 import random
+import re
 import shutil
 import statistics
 import subprocess
@@ -412,13 +413,18 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
         asset = _small_asset(Path(scratch))
         commands = _commands(asset)
-        # As the JSON shows them: without this machine's interpreter path or the scratch folder.
+
+        # As the JSON shows them: without this machine's paths (interpreter, scratch folder,
+        # checkout): the program by name, and files by their place in the package or node_modules.
+        def portable(word: str, first: bool) -> str:
+            if word == str(asset):
+                return "small.glb"
+            if first:
+                return Path(word).name
+            return re.sub(r"[^\s\"']*/(?=(node_modules|extrutool)/)", "", word)
+
         shown = {
-            key: " ".join(
-                "small.glb" if word == str(asset) else Path(word).name if n == 0 else word
-                for n, word in enumerate(argv)
-            )
-            for key, (argv, _) in commands.items()
+            key: " ".join(portable(word, n == 0) for n, word in enumerate(argv)) for key, (argv, _) in commands.items()
         }
         for argv, env in commands.values():  # warm-up: file caches, bytecode; and each must work
             done = subprocess.run(argv, env=env, capture_output=True, text=True, check=False)
