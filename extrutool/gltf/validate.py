@@ -124,7 +124,9 @@ def khronos_report(path: str | os.PathLike[str]) -> dict:
 
 
 def validate(path: str | os.PathLike[str]) -> ValidationReport:
-    """Both checks on one asset; raises only when the validator cannot run at all."""
+    """Both checks on one asset. Raises :class:`ValidatorUnavailable` when the validator cannot
+    run, and :class:`InputError` when the validator cannot read the file (or does not finish) or
+    extrutool cannot read it as glTF at all; every other finding is in the report."""
     p = readable_file(path)
     # node first: extrutool's own check, and importing what it needs, then run while node does.
     process = _start_validator([p])
