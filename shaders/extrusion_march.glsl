@@ -92,6 +92,8 @@ float outward_level(vec2 p, vec2 sample_limit) {
 }
 #endif
 
+uniform vec2 u_tiles;  // map repetitions over the unit UV square
+
 struct MarchHit {
     bool found;
     bool top;     // hit the top face at the entry point: shade with the polygon normal
@@ -99,14 +101,61 @@ struct MarchHit {
     vec3 outside; // the last point known to be outside the shape, just before the hit
     int steps;    // march iterations taken (counted only when MARCH_COUNTS_STEPS)
     vec2 gradient;  // the stored gradient of the last texel read (kept only with FEATURE_TEXEL_NORMALS)
+    bool on_floor;  // FEATURE_FLOOR: the ray met the floor at z = 1
+    bool on_rim;    // FEATURE_FLOOR: the ray met the rim on the domain's (or its chart's) edge
+    vec2 rim_gradient;  // the rim's outward normal in texels (a unit vector), facing back into the domain
 };
+
+MarchHit no_hit(vec3 origin) {
+    return MarchHit(false, false, origin, origin, 0, vec2(0.5), false, false, vec2(0.0));  // gradient 0.5: zero
+}
+
+#ifdef FEATURE_CHARTS
+// The chart map (docs/rendering.md, "Floors, engraving and charts"): per texel of UV space, the
+// chart's number + 1 in R + 256 G (0: no chart), and in B the distance in texels, floored, to the
+// nearest texel centre of another number. Read exactly (texelFetch): numbers do not filter.
+uniform sampler2D u_chart_map;
+uniform vec2 u_chart_size;  // texels
+
+struct ChartTexel {
+    float chart;  // the chart's number + 1; 0 outside every chart
+    float safe;   // chart texels the point is at least from another chart's texels
+};
+
+ChartTexel chart_at(vec2 uv) {
+    vec2 q = clamp(uv, 0.0, 1.0) * u_chart_size;
+    vec2 texel = min(floor(q), u_chart_size - 1.0);
+    vec4 stored = texelFetch(u_chart_map, ivec2(texel), 0) * 255.0;
+    float chart = floor(stored.r + 0.5) + 256.0 * floor(stored.g + 0.5);
+    // As for the map's distance: the point lies up to |q - c| from its texel's centre, and another
+    // chart's texel square reaches half a diagonal towards it.
+    float safe = floor(stored.b + 0.5) - length(q - texel - 0.5) - HALF_DIAGONAL;
+    return ChartTexel(chart, safe);
+}
+#endif
+
+// Ray parameters at which a point moving from p along dir crosses the box [lo, hi]'s far edge
+// on each axis (HUGE along an axis it does not move on).
+vec2 box_exits(vec2 p, vec2 dir, vec2 lo, vec2 hi) {
+    vec2 edge = mix(lo, hi, step(0.0, dir));
+    return vec2(dir.x != 0.0 ? (edge.x - p.x) / dir.x : HUGE,
+                dir.y != 0.0 ? (edge.y - p.y) / dir.y : HUGE);
+}
 
 // Ray parameter at which a point moving from p along dir leaves the box [lo, hi].
 float box_exit(vec2 p, vec2 dir, vec2 lo, vec2 hi) {
-    vec2 edge = mix(lo, hi, step(0.0, dir));
-    vec2 t = vec2(dir.x != 0.0 ? (edge.x - p.x) / dir.x : HUGE,
-                  dir.y != 0.0 ? (edge.y - p.y) / dir.y : HUGE);
+    vec2 t = box_exits(p, dir, lo, hi);
     return max(min(t.x, t.y), 0.0);
+}
+
+// How far past the first of two edge crossings (ray parameters ``exits``) a step goes: a nudge,
+// but never past the other crossing. Leaving near a corner, a whole nudge would cross both edges
+// and skip the cell between them (a hundredth of a texel of wall: many pixels where a texel
+// covers hundreds); half the gap lands in that cell, and the floor (a 64th of the nudge) keeps a
+// ray through the corner itself moving.
+float past_first_edge(vec2 exits, float nudge) {
+    float first = max(min(exits.x, exits.y), 0.0);
+    return first + min(nudge, max(0.5 * (max(exits.x, exits.y) - first), nudge / 64.0));
 }
 
 // The map texel at p, never across the domain's far edge: the sampler repeats, and at exactly
@@ -120,15 +169,27 @@ vec4 map_at(vec2 p, vec2 sample_limit) {
 // the domain's sides.
 // accept_exhausted: whether a ray that runs out of steps next to a wall counts as a hit (view
 // rays: yes, the wall is there; shadow rays: no, an unfinished march proves no blocker).
+//
+// With FEATURE_FLOOR the floor at z = 1 and the rim on the domain's edges are solid too: a view ray
+// (accept_exhausted) that leaves the volume lands on one of them, and a shadow ray that leaves
+// through the sides below the surface is blocked by the rim.
 MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accept_exhausted) {
-    MarchHit hit = MarchHit(false, false, origin, origin, 0, vec2(0.5));  // gradient 0.5: none (zero)
+    MarchHit hit = no_hit(origin);
     if (ray.z == 0.0) {
         return hit;  // along the surface: never enters the volume
     }
     vec2 start = origin.xy;
     float speed = max(length(ray.xy * TEXELS_PER_UNIT), 1e-20);
     float s_layer = ray.z > 0.0 ? (1.0 - origin.z) / ray.z : origin.z / -ray.z;
-    float s_end = min(s_layer, box_exit(start, ray.xy, domain_lo, domain_hi));
+    float s_box = box_exit(start, ray.xy, domain_lo, domain_hi);
+    float s_end = min(s_layer, s_box);
+#ifdef FEATURE_CHARTS
+    // The chart this ray started in; 0 (no chart: a fragment in the padding) checks nothing.
+    vec2 chart_square = floor(domain_lo / u_tiles + 0.5);  // the UV unit square the domain is
+    float own_chart = chart_at(start / u_tiles - chart_square).chart;
+    float chart_speed = max(length(ray.xy / u_tiles * u_chart_size), 1e-20);  // chart texels per unit of s
+    bool left_chart = false;
+#endif
     vec2 sample_limit = domain_hi - 0.5 / u_map_size;
     float nudge = 0.01 / speed;  // a hundredth of a texel: enough to land in the next copy
 
@@ -153,6 +214,16 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         hit.steps = i + 1;
 #endif
         vec3 p = origin + s * ray;
+#ifdef FEATURE_CHARTS
+        // Another chart's part of the map says nothing about this surface: the ray has left it,
+        // as if through the domain's side.
+        ChartTexel here = chart_at(p.xy / u_tiles - chart_square);
+        if (own_chart > 0.0 && here.chart != own_chart) {
+            left_chart = true;
+            exhausted = false;
+            break;
+        }
+#endif
 #ifdef FEATURE_OUTWARD
         d = outward_level(p.xy, sample_limit);
         bool inside = d <= 0.0;
@@ -183,6 +254,11 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         vec2 texel_lo = floor(texel_position);
         float safe = d - length(texel_position - texel_lo - 0.5) - HALF_DIAGONAL - u_distance_slack;
 #endif
+#ifdef FEATURE_CHARTS
+        if (own_chart > 0.0) {
+            safe = min(safe, here.safe * speed / chart_speed);  // never past the chart's edge
+        }
+#endif
         if (s >= s_end) {
             exhausted = false;  // left the volume
             break;
@@ -191,16 +267,18 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         // periodic, to the edge of the copy it was read in (it knows nothing of its neighbours).
 #ifdef FEATURE_TILED
         vec2 cell = floor(p.xy);
-        float s_limit = min(s_end, s + box_exit(p.xy, ray.xy, cell, cell + 1.0));
+        vec2 copy_exits = box_exits(p.xy, ray.xy, cell, cell + 1.0);
+        float s_limit = min(s_end, s + max(min(copy_exits.x, copy_exits.y), 0.0));
+        float s_past = min(s + past_first_edge(copy_exits, nudge), s_end);  // just into the next copy
         if (safe >= speed * (s_limit - s)) {
             if (s_limit >= s_end) {
                 exhausted = false;  // no wall is reachable before the ray leaves the volume
                 break;
             }
-            s = min(s_limit + nudge, s_end);  // this copy is empty along the ray: on to the next
+            s = s_past;  // this copy is empty along the ray: on to the next
             continue;
         }
-        float s_next = min(s_limit + nudge, s_end);
+        float s_next = s_past;
 #else
         if (safe >= speed * (s_end - s)) {
             exhausted = false;  // no wall is reachable before the ray leaves the volume
@@ -213,7 +291,7 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
         float least = min(MIN_OUTWARD_STEP, max(0.5 * u_outward, 0.02)) / speed;
 #else
         vec2 to_edge = (texel_lo + far_side - texel_position) * inverse_dir;
-        float least = max(min(to_edge.x, to_edge.y), 0.0) + nudge;
+        float least = past_first_edge(to_edge, nudge);
 #endif
         s = min(s + max(safe / speed, least), s_next);
     }
@@ -227,6 +305,39 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
             // is s_outside, where a shadow ray may start.
             hit.outside = origin + s_outside * ray;
         }
+#ifdef FEATURE_FLOOR
+#ifdef FEATURE_CHARTS
+        else if (left_chart) {
+            // The chart's edge is a rim, between the last sample in the chart and this one;
+            // its normal faces back along the ray.
+            hit.found = true;
+            hit.on_rim = true;
+            hit.p = origin + s_outside * ray;
+            hit.outside = hit.p;
+            vec2 across = ray.xy * TEXELS_PER_UNIT;
+            hit.rim_gradient = dot(across, across) > 0.0 ? -normalize(across) : vec2(0.0);
+        }
+#endif
+        else if (accept_exhausted || (!exhausted && s_box < s_layer)) {
+            // A view ray that met no shape, or ran out of steps far from one, meets the floor or
+            // the rim where it leaves the volume; a shadow ray leaving through the side below the
+            // surface is stopped by the rim.
+            hit.found = true;
+            hit.p = origin + s_end * ray;
+            if (s_box < s_layer) {
+                hit.on_rim = true;
+                hit.outside = hit.p;
+                // The side the ray leaves through, the axis whose exit comes first, faces back.
+                vec2 t_axis = box_exits(start, ray.xy, domain_lo, domain_hi);
+                hit.rim_gradient = t_axis.x <= t_axis.y ? vec2(-sign(ray.x), 0.0) : vec2(0.0, -sign(ray.y));
+            } else {
+                hit.on_floor = true;
+                hit.p.z = 1.0;
+                hit.outside = vec3(hit.p.xy, 1.0 - 1e-4);  // just above it, where shadow rays start
+            }
+            hit.p.xy = min(hit.p.xy, sample_limit);
+        }
+#endif
         return hit;
     }
     if (hit.top) {

@@ -36,7 +36,7 @@ float depth_at(vec2 p, vec2 sample_limit) {
 }
 
 MarchHit heightfield_march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi) {
-    MarchHit hit = MarchHit(false, false, origin, origin, 0, vec2(0.5));  // gradient unused: read at the hit
+    MarchHit hit = no_hit(origin);  // its gradient is unused: normals are read at the hit
     if (ray.z <= 0.0) {
         return hit;
     }

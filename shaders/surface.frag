@@ -2,6 +2,10 @@
 // Fragment stage for every surface. Feature defines, injected after #version, select what is
 // compiled; the one list of them, with what each one's code does, is DEFINES in
 // extrutool/render/features.py (tests/test_features.py checks that every macro tested here is in it).
+//
+// A fragment first finds the point it shows: the polygon's own, or with an extrusion the point
+// the march meets (a top face, a wall, the floor or its rim); then reads the material there
+// (material.glsl) and shades it with the glTF BRDF (brdf.glsl), written out sRGB-encoded.
 
 in vec3 v_world;
 in vec3 v_normal;
@@ -31,7 +35,8 @@ layout(location = 0) out vec4 frag_color;
 layout(location = 1) out vec4 frag_stats;
 #endif
 
-#include "lighting.glsl"
+#include "brdf.glsl"
+#include "material.glsl"
 #ifdef FEATURE_DEBUG_VIEW
 #include "debug_views.glsl"
 #endif
@@ -41,47 +46,46 @@ layout(location = 1) out vec4 frag_stats;
 #ifdef FEATURE_TECHNIQUE
 #include "heightfield_march.glsl"
 #endif
-
-uniform vec2 u_tiles;            // map repetitions over the unit UV square
 #endif
 
 #ifdef FEATURE_SHADOWS
-// Self-shadowing: from just outside a wall hit, the same march towards each light; a ray that
-// meets the shape before leaving through the top (z = 0) or the domain's sides is blocked.
-// Top faces are never shadowed: nothing lies above them.
-float shadowed_lambert(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, inout int shadow_steps) {
-    float lambert = 0.0;
-    vec3 start = hit.outside;  // the view ray's last sample outside the shape, just before the wall
+// Self-shadowing: from just outside a wall hit (or just above the floor), the same march towards
+// each light; a ray that meets the shape (or, with a floor, the rim) before leaving through the
+// top (z = 0) is blocked. Top faces are never shadowed: nothing lies above them.
+void shadow_visibility(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, inout int shadow_steps,
+                       inout float visible[MAX_LIGHTS]) {
     for (int i = 0; i < LIGHT_COUNT; ++i) {
-        float l = lambert_of(normal, i);
         vec3 to_light = world_to_map * u_light_directions[i];
-        if (l > 0.0 && to_light.z < 0.0) {
-            MarchHit blocker = march(start, to_light, domain_lo, domain_lo + u_tiles, false);
+        if (dot(normal, u_light_directions[i]) > 0.0 && to_light.z < 0.0) {
+            MarchHit blocker = march(hit.outside, to_light, domain_lo, domain_lo + u_tiles, false);
             shadow_steps += blocker.steps;
-            l = blocker.found ? 0.0 : l;  // behind another wall
+            visible[i] = blocker.found ? 0.0 : 1.0;  // behind another wall
         } else {
-            l = 0.0;  // facing away, or below the surface's horizon
+            visible[i] = 0.0;  // facing away, or below the surface's horizon
         }
-        lambert += l;
     }
-    return lambert;
 }
 #endif
 
 void main() {
     vec3 normal = normalize(v_normal);
+    bool back = false;
 #ifdef FEATURE_DOUBLE_SIDED
     // Seen from behind, the surface faces the other way, and its extrusion goes in from that side.
-    normal = gl_FrontFacing ? normal : -normal;
+    back = !gl_FrontFacing;
+    normal = back ? -normal : normal;
 #endif
-#ifdef FEATURE_SHADOWS
-    float lambert = -1.0;  // < 0: not computed, shade as usual
-#endif
+    MaterialCoords coords = material_coords(v_world, v_uv);  // derivatives: before any branch
+    float visible[MAX_LIGHTS];
+    for (int i = 0; i < MAX_LIGHTS; ++i) {
+        visible[i] = 1.0;
+    }
     int steps = 0;          // view-march iterations (0 without a march)
     int shadow_steps = 0;   // shadow-march iterations, all lights together
     float hit_depth = 0.0;  // 0 on the polygon, 1 at the extrusion depth
     vec2 hit_uv = v_uv;     // where the ray met the extrusion, in UV
     bool missed = false;    // a ray that met nothing, drawn only by the iterations view
+    bool mapped = true;     // the material's normal map applies: not on walls
 #ifdef FEATURE_DEPTH_WRITE
     gl_FragDepth = gl_FragCoord.z;  // every path writes it: the polygon's own depth by default
 #endif
@@ -97,7 +101,7 @@ void main() {
 #ifdef FEATURE_DOUBLE_SIDED
         // From behind, z runs the other way: the frame's third column, and with it the third row
         // of its inverse, changes sign.
-        if (!gl_FrontFacing) {
+        if (back) {
             map_dz = -map_dz;
         }
 #endif
@@ -131,12 +135,12 @@ void main() {
         vec4 clip = u_view_projection * vec4(world_hit, 1.0);
         gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, gl_FragCoord.z, 1.0);
 #endif
-        if (!hit.top) {
+        if (!hit.top && !hit.on_floor) {
             // The stored gradient is a unit vector in texel space: as a covector in map space
             // it is (W gx, H gy, 0), and covectors go to world space through the rows of
             // world-to-map (v_map_dx, v_map_dy: the gradients of map x and y). It is read
             // within the map copy the hit lies in: a map that does not repeat clamps at its
-            // edges, and its UVs may sit in any unit square.
+            // edges, and its UVs may sit in any unit square. A rim's normal is its own.
 #ifdef FEATURE_TEXEL_NORMALS
             // From the texel the march met the wall in (paper 4.2): one read fewer per pixel
             // (llvmpipe pays for the filtered read on every pixel, top faces too), at the price
@@ -145,20 +149,37 @@ void main() {
 #else
             vec2 g = textureLod(u_map_linear, hit.p.xy - floor(hit.p.xy), 0.0).rg * 2.0 - 1.0;
 #endif
+            g = hit.on_rim ? hit.rim_gradient : g;
             vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
-#ifdef FEATURE_SHADOWS
-            mat3 world_to_map = transpose(mat3(v_map_dx, v_map_dy, map_dz));
-            lambert = shadowed_lambert(normal, hit, world_to_map, domain_lo, shadow_steps);
-#endif
+            mapped = false;
         }
+#ifdef FEATURE_SHADOWS
+        if (!hit.top) {
+            shadow_visibility(normal, hit, transpose(mat3(v_map_dx, v_map_dy, map_dz)), domain_lo, shadow_steps,
+                              visible);
+        }
+#endif
     }
     // Degenerate UVs (no frame): the plain surface, never a division by zero.
 #endif
-#if !defined(FEATURE_DEBUG_VIEW) && defined(FEATURE_SHADOWS)
-    frag_color = vec4(lambert >= 0.0 ? shade_lambert(lambert) : shade(normal), 1.0);
+    vec2 delta = hit_uv - v_uv;  // how far, in the extrusion's UVs, the shown point lies from the fragment's
+    Surface surface = material_at(coords, delta);
+#if defined(FEATURE_ALPHA) && FEATURE_ALPHA == ALPHA_MASK
+    if (surface.alpha < u_alpha_cutoff) {
+        discard;
+    }
+    surface.alpha = 1.0;
+#elif !defined(FEATURE_ALPHA)
+    surface.alpha = 1.0;
+#endif
+    if (mapped) {
+        normal = mapped_normal(normal, coords, delta, back);
+    }
+#if !defined(FEATURE_DEBUG_VIEW) && defined(FEATURE_UNLIT)
+    frag_color = vec4(srgb_encode(surface.base), surface.alpha);
 #elif !defined(FEATURE_DEBUG_VIEW)
-    frag_color = vec4(shade(normal), 1.0);
+    frag_color = vec4(srgb_encode(shade(surface, normal, normalize(u_eye - v_world), visible)), surface.alpha);
 #elif FEATURE_DEBUG_VIEW == DEBUG_VIEW_ITERATIONS
 #ifdef FEATURE_EXTRUSION
     float budget = float(max(u_max_steps, 1));

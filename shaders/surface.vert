@@ -26,6 +26,32 @@ out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
 
+// The material's UV sets, vertex colours and tangents: only those its textures use.
+#if UV_SETS > 0
+in vec2 in_uv0;
+out vec2 v_uv0;
+#endif
+#if UV_SETS > 1
+in vec2 in_uv1;
+out vec2 v_uv1;
+#endif
+#if UV_SETS > 2
+in vec2 in_uv2;
+out vec2 v_uv2;
+#endif
+#if UV_SETS > 3
+in vec2 in_uv3;
+out vec2 v_uv3;
+#endif
+#ifdef FEATURE_VERTEX_COLORS
+in vec4 in_color;
+out vec4 v_color;
+#endif
+#ifdef FEATURE_VERTEX_TANGENTS
+in vec4 in_tangent;
+out vec4 v_tangent;
+#endif
+
 #ifdef FEATURE_EXTRUSION
 uniform float u_depth;  // extrusion depth in scene units
 uniform vec2 u_tiles;   // map repetitions over the unit UV square
@@ -44,6 +70,24 @@ void main() {
     v_world = in_position;
     v_normal = in_normal;
     v_uv = in_uv;
+#if UV_SETS > 0
+    v_uv0 = in_uv0;
+#endif
+#if UV_SETS > 1
+    v_uv1 = in_uv1;
+#endif
+#if UV_SETS > 2
+    v_uv2 = in_uv2;
+#endif
+#if UV_SETS > 3
+    v_uv3 = in_uv3;
+#endif
+#ifdef FEATURE_VERTEX_COLORS
+    v_color = in_color;
+#endif
+#ifdef FEATURE_VERTEX_TANGENTS
+    v_tangent = in_tangent;
+#endif
 #ifdef FEATURE_EXTRUSION
     mat3 frame = mat3(in_dpdu / u_tiles.x, in_dpdv / u_tiles.y, -normalize(in_normal) * u_depth);
     float det = determinant(frame);

@@ -235,3 +235,65 @@ def visible_normals(triangles: np.ndarray, camera: Camera, size: tuple[int, int]
         program.release()
     pixels[pixels[..., 3] == 0, :3] = np.nan
     return pixels[..., :3]
+
+
+def sunken_floor(frame: np.ndarray) -> np.ndarray:
+    """The floor under a face with a floor (emboss, engrave): the UV unit square at z = 1 and the
+    rim standing on its edges from z = 0 to z = 1, as world-space triangles (``frame`` as in
+    :func:`extruded_solid`)."""
+    corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    local = [np.array([[*corners[i], 1.0] for i in (0, 1, 2)]), np.array([[*corners[i], 1.0] for i in (0, 2, 3)])]
+    for k in range(4):
+        a, b = corners[k], corners[(k + 1) % 4]
+        local.append(np.array([[*a, 0.0], [*b, 0.0], [*b, 1.0]]))
+        local.append(np.array([[*a, 0.0], [*b, 1.0], [*a, 1.0]]))
+    points = np.concatenate(local)
+    return points @ frame[:3, :3].T + frame[:3, 3]
+
+
+_DEPTH_VERTEX = """
+#version 330 core
+in vec3 in_position;
+uniform mat4 u_view_projection;
+out vec3 v_world;
+void main() {
+    v_world = in_position;
+    gl_Position = u_view_projection * vec4(in_position, 1.0);
+}
+"""
+_DEPTH_FRAGMENT = """
+#version 330 core
+uniform vec3 u_origin;
+uniform vec3 u_inward;  // the surface's normal, reversed, over the depth: z per unit of world
+in vec3 v_world;
+out vec4 color;
+void main() { color = vec4(dot(v_world - u_origin, u_inward), 0.0, 0.0, 1.0); }
+"""
+
+
+def visible_depths(triangles: np.ndarray, camera: Camera, size: tuple[int, int], frame: np.ndarray) -> np.ndarray:
+    """The map-space depth z (0 on the surface, 1 at the extrusion depth) of the nearest of the
+    world-space ``triangles`` at each pixel: H x W floats (row 0 at the top), NaN where nothing is."""
+    inward = frame[:3, 2] / float(np.dot(frame[:3, 2], frame[:3, 2]))
+    program = _program(_DEPTH_FRAGMENT, camera, size, _DEPTH_VERTEX)
+    program["u_origin"].value = tuple(map(float, frame[:3, 3]))
+    program["u_inward"].value = tuple(map(float, inward))
+    data = np.ascontiguousarray(triangles, np.float32).tobytes()
+    try:
+        pixels = _depth_tested(program, [(data, "3f", ("in_position",), {})], size, "f4")
+    finally:
+        program.release()
+    depths = pixels[..., 0].copy()
+    depths[pixels[..., 3] == 0] = np.nan
+    return depths
+
+
+def complement(polygons: list[list[np.ndarray]]) -> list[list[np.ndarray]]:
+    """The UV unit square less the polygons (what ``bake --invert`` holds), as polygons."""
+    shapes = shapely.union_all([shapely.make_valid(shapely.Polygon(shell, holes)) for shell, *holes in polygons])
+    rest = shapely.box(0.0, 0.0, 1.0, 1.0).difference(shapes)
+    parts = [part for part in getattr(rest, "geoms", [rest]) if isinstance(part, shapely.Polygon) and part.area > 0]
+    return [
+        [np.asarray(part.exterior.coords)[:-1], *(np.asarray(hole.coords)[:-1] for hole in part.interiors)]
+        for part in parts
+    ]

@@ -131,7 +131,7 @@ def test_schema_version_2_carries_the_region_and_only_it(tmp_path):
         "maxSteps": 64,
         "outward": 0.0,
     }
-    material, _ = material_from_extras({EXTRAS_KEY: {**base, "version": 2, "mapRegion": [4, 4, 16, 8]}}, "x.glb")
+    material = material_from_extras({EXTRAS_KEY: {**base, "version": 2, "mapRegion": [4, 4, 16, 8]}}, "x.glb").material
     assert material.map_region == (4, 4, 16, 8)
     with pytest.raises(extrutool.InputError, match="mapRegion must be"):
         material_from_extras({EXTRAS_KEY: {**base, "version": 2}}, "x.glb")

@@ -93,7 +93,7 @@ def _extras(asset) -> dict:
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        (lambda d: d.update(version=3), "newer than this extrutool reads"),
+        (lambda d: d.update(version=4), "newer than this extrutool reads"),
         (lambda d: d.update(version="1"), "unsupported schema version"),
         (lambda d: d.pop("depth"), "missing field"),
         (lambda d: d.update(depth=-1.0), "depth must be a positive"),

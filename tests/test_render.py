@@ -17,6 +17,8 @@ import pytest
 import extrutool
 from extrutool.core.camera import Camera
 from extrutool.demo import builtin
+from extrutool.gltf.extras import DEFAULT_BASE_COLOR, DEFAULT_ROUGHNESS
+from extrutool.gltf.materials import SurfaceMaterial
 from extrutool.gltf.mesh import SurfaceMesh, surface_mesh
 from extrutool.gltf.scene import Primitive
 
@@ -279,7 +281,7 @@ def test_tileable_map_tiles_without_a_seam(gl, tmp_path):
     from extrutool.render.renderer import features_for
 
     material = extrutool.apply(quad, emap, depth=0.1, tiles=(4, 2)).material
-    assert not features_for(Primitive(quad, (1, 1, 1, 1), material, emap.to_rgba(8))).tiled
+    assert not features_for(Primitive(quad, SurfaceMaterial(), material, emap.to_rgba(8))).tiled
     for eye in ((-1.8, 0.2, 1.6), (1.2, -1.5, 1.2)):
         rendered, truth, footprint = _render_and_truth(tmp_path, quad, emap, _look(eye), tiles=(4, 2), depth=0.1)
         _assert_sane(rendered, footprint)
@@ -340,7 +342,7 @@ def _panel_scene(tmp_path, emap, quad):
     place = np.eye(4)
     place[:3, 3] = (0.15, -0.1, -DEPTH / 2)  # halfway down the extrusion's depth
     panel_mesh = builtin.quad(0.6, 0.6).transformed(place)
-    scene = Scene((extruded, Primitive(panel_mesh, (0.1, 0.9, 0.1, 1.0))))
+    scene = Scene((extruded, Primitive(panel_mesh, SurfaceMaterial(base_color=(0.1, 0.9, 0.1, 1.0)))))
     camera = _camera(55.0, 200.0)
 
     face = quad.indices[0]
@@ -641,19 +643,23 @@ def test_mean_iterations_on_the_papers_scenes_with_30_steps(gl, tmp_path, scene_
 
 
 def test_several_lights_add_up(gl, tmp_path, sheet):
+    """The key lights share one irradiance (docs/rendering.md): in linear light, two lights give
+    the mean of each alone (the ambient is the same in all three frames)."""
+    from .brdf_reference import srgb_decode, srgb_encode
+
     emap = sheet
     path = tmp_path / "lights.glb"
     extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=DEPTH), path)
     camera = _camera(50.0, 110.0)
-    left, right = (1.0, 0.0, 0.2), (-1.0, 0.0, 0.2)  # opposite sides: the sum stays below the clamp
+    left, right = (1.0, 0.0, 0.2), (-1.0, 0.0, 0.2)  # opposite sides
     one = extrutool.preview(path, size=SIZE, camera=camera, light=left).astype(int)
     other = extrutool.preview(path, size=SIZE, camera=camera, light=right).astype(int)
     both = extrutool.preview(path, size=SIZE, camera=camera, light=[left, right]).astype(int)
     hit = both[..., 3] > 0
-    ambient = round(AMBIENT * BASE * 255)
-    expected = one[..., :3] + other[..., :3] - ambient
+    mean = 0.5 * (srgb_decode(one[..., :3] / 255.0) + srgb_decode(other[..., :3] / 255.0))
+    expected = np.rint(srgb_encode(mean) * 255.0)
     assert np.abs(both[hit][:, :3] - expected[hit]).max() <= 2
-    assert (both[hit][:, 0] > one[hit][:, 0] + 10).mean() > 0.3  # the second light really adds
+    assert (np.abs(both[hit][:, 0] - one[hit][:, 0]) > 10).mean() > 0.3  # the second light really counts
     with pytest.raises(extrutool.UsageError, match="light directions"):
         extrutool.preview(path, size=SIZE, camera=camera, light=[left] * 9)
 
@@ -682,15 +688,31 @@ def test_self_shadows_match_a_cpu_shadow_cast(gl, tmp_path):
     # breadth inside a shape the preview shows the top face, which is never shadowed.
     judged = wall & (hit_depth > 0) & facing & (shaded[..., 3] > 0)
     assert judged.sum() > 1000
-    dark = shaded[..., 0] <= round(AMBIENT * BASE * 255) + 1
+    # A shadowed wall has lost the key light's share: darker than without shadows (by 20 levels
+    # or more at these angles); a lit one is unchanged.
+    unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
+    dark = unshadowed[..., 0] - shaded[..., 0] > 2
     agreement = (dark[judged] == shadowed[judged]).mean()
     assert shadowed[judged].mean() > 0.2 and agreement >= 0.99, (shadowed[judged].mean(), agreement)  # 0.996
-    unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
-    assert (unshadowed[..., 0][judged] > round(AMBIENT * BASE * 255) + 1).all()  # off: no wall is dark
     # The same light twice (the unrolled loop's second pass marches its own shadow ray): the same
     # walls are dark, and no others.
     twice = extrutool.preview(path, size=SIZE, camera=camera, light=[light, light], shadows=True).astype(int)
-    assert (((twice[..., 0] <= round(AMBIENT * BASE * 255) + 1) == dark)[judged]).all()
+    assert (((unshadowed[..., 0] - twice[..., 0] > 2) == dark)[judged]).all()
+
+
+def _flat_shading(camera: Camera, normal, light) -> np.ndarray:
+    """The reference BRDF's red channel (8-bit sRGB) of a flat surface with ``normal`` in the
+    default extrusion material, seen at every pixel of the view (its view direction)."""
+    from .brdf_reference import lit_color, pixel_rays, srgb_encode
+
+    _, directions = pixel_rays(camera, SIZE)
+    view = -directions.reshape(-1, 3)
+    count = len(view)
+    base = np.broadcast_to(np.asarray(DEFAULT_BASE_COLOR[:3], np.float64), (count, 3))
+    normals = np.broadcast_to(np.asarray(normal, np.float64), (count, 3))
+    lights = np.asarray(light, np.float64) / np.linalg.norm(light)
+    color = lit_color(base, np.zeros(count), np.full(count, DEFAULT_ROUGHNESS), normals, view, lights[None])
+    return np.rint(srgb_encode(np.clip(color, 0.0, 1.0))[:, 0] * 255.0).reshape(SIZE[1], SIZE[0])
 
 
 def test_double_sided_surfaces_show_their_own_extrusion_from_behind(gl, tmp_path, sheet):
@@ -713,10 +735,14 @@ def test_double_sided_surfaces_show_their_own_extrusion_from_behind(gl, tmp_path
         _assert_sane(rendered, footprint)
         truth = coverage(solid, camera, SIZE) & footprint
         assert iou(rendered[..., 3] > 0, truth) >= IOU_TARGET, theta
-        # The top faces (the most common colour) face the viewer, lit by a light at the eye.
-        values, counts = np.unique(rendered[rendered[..., 3] > 0][:, 0], return_counts=True)
-        lit = BASE * 255 * (AMBIENT + (1 - AMBIENT) * abs(math.cos(math.radians(theta))))
-        assert abs(int(values[counts.argmax()]) - lit) <= 2, "the back is shaded as if it faced away"
+        # The top faces face the viewer, lit by a light at the eye: the reference's shading of
+        # the back's normal, pixel by pixel (facing away, they would get the ambient alone).
+        depth_view = extrutool.preview(double, size=SIZE, camera=camera, debug="depth")
+        tops = (rendered[..., 3] > 0) & (depth_view[..., 0] == 0)
+        expected = _flat_shading(camera, -quad.normals[0], tuple(camera.eye))
+        assert np.median(np.abs(rendered[..., 0][tops].astype(int) - expected[tops])) <= 1, (
+            "the back is shaded as if it faced away"
+        )
     # From the front, double-sided changes nothing.
     camera = _camera(50.0)
     front = extrutool.preview(double, size=SIZE, camera=camera)
@@ -768,10 +794,13 @@ def test_primitives_sharing_a_program_keep_their_own_parameters(gl, sheet):
 
     def extruded(mesh, depth, color):
         material = ExtrusionMaterial(depth=depth, max_distance=sheet.max_distance, map_size=sheet.size)
-        return Primitive(mesh, color, material, pixels)
+        return Primitive(mesh, SurfaceMaterial(base_color=color), material, pixels)
 
     pairs = [
-        (Primitive(left, (1.0, 0.0, 0.0, 1.0)), Primitive(right, (0.0, 1.0, 0.0, 1.0))),
+        (
+            Primitive(left, SurfaceMaterial(base_color=(1.0, 0.0, 0.0, 1.0))),
+            Primitive(right, SurfaceMaterial(base_color=(0.0, 1.0, 0.0, 1.0))),
+        ),
         (extruded(left, 0.02, DEFAULT_BASE_COLOR), extruded(right, 0.3, DEFAULT_BASE_COLOR)),
     ]
     camera = _look((0.0, -2.2, 1.6))
@@ -941,3 +970,26 @@ def test_an_outward_width_below_half_a_level_keeps_the_shape(gl, tmp_path):
     for smaller, larger in ((0.05, 0.1), (0.1, 0.5), (0.5, 1.0)):
         assert (covered[smaller] & ~covered[larger]).mean() < 1e-4
     assert (covered[0.0] & ~covered[1.0]).mean() < 1e-4  # a texel out covers the texel squares
+
+
+def test_magnified_texels_skip_no_corner(gl, tmp_path):
+    """A ray leaving its texel near a corner visits the texel between the two edges it crosses:
+    stepping a whole nudge past the first edge crossed both and skipped that sliver of wall, a
+    crack of see-through pixels where one texel covers hundreds (a close view of a tiny map)."""
+    from .reference import cast_hits
+
+    y, x = np.mgrid[0:8, 0:8] + 0.5
+    radius = np.hypot(x - 4.0, y - 4.0)
+    emap = extrutool.bake((radius > 2.0) & (radius < 3.2))
+    path = tmp_path / "magnified.glb"
+    extrutool.save_asset(extrutool.apply(builtin.quad(1.0, 1.0), emap, depth=0.1), path)
+    for distance, theta in ((0.1, 70.0), (0.2, 75.0)):
+        t = math.radians(theta)
+        target = np.array([0.15, 0.0, 0.0])
+        eye = target + distance * np.array([math.sin(t) * 0.8, math.sin(t) * 0.6, math.cos(t)])
+        camera = Camera(tuple(eye), tuple(target), (0.0, 1.0, 0.0), fov_deg=40.0, near=0.005, far=10.0)
+        shown = extrutool.preview(path, size=SIZE, camera=camera)[..., 3] > 0
+        hit = cast_hits(emap.to_rgba(8), 16.0, (1.0, 1.0), 0.1, camera, SIZE, samples=1600)[0]
+        assert hit.sum() > 10000
+        assert np.count_nonzero(hit & ~shown) <= 5  # 77 see-through pixels before the fix
+        assert np.count_nonzero(shown & ~hit) <= 10

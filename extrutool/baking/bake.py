@@ -170,14 +170,19 @@ def bake(
     max_distance: float = DEFAULT_MAX_DISTANCE,
     method: str = "auto",
     tileable: bool = False,
+    invert: bool = False,
 ) -> ExtrusionMap:
     """Bake an extrusion map from a shape: an image path, an :class:`Image` or an array.
 
     Arrays may be boolean masks (used as they are) or grey/colour images in [0, 1].
     ``method`` is ``"auto"`` (sub-pixel for anti-aliased input, else exact), ``"exact"``,
     ``"4sed"`` or ``"subpixel"``; ``tileable`` makes distances periodic across the map's edges.
-    An empty shape is an error; a shape that fills the whole map gives a valid map (the top face
-    everywhere) and an :class:`ExtrutoolWarning`.
+    ``invert`` bakes the complement of the thresholded shape (what is *not* above the
+    threshold is shape; grey outlines stay where they were), so a material with a floor shows
+    the input's shapes cut into the surface instead of standing on it; the map's metadata says so
+    (``extrutool:inverted``).
+    An empty shape (after inverting) is an error; a shape that fills the whole map gives a valid
+    map (the top face everywhere) and an :class:`ExtrutoolWarning`.
     """
     from extrutool.baking.distance import distances
 
@@ -190,18 +195,26 @@ def bake(
         raise InputError("shape image has no pixels", origin)
     binary = coverage.dtype == bool
     mask = coverage if binary else coverage > threshold
+    if invert:
+        mask = ~mask
     if not mask.any():
+        if invert:
+            raise InputError(f"inverted shape is empty: every pixel is above the threshold {threshold}", origin)
         raise InputError(f"shape is empty: no pixel is above the threshold {threshold}", origin)
+    # Whether edges are grey does not depend on which side is shape (the test is symmetric).
     chosen = choose_method("exact" if binary and method == "auto" else method, coverage, mask)
     if mask.all():
+        what = "no pixel is above the threshold, so inverted every pixel is shape" if invert else "every pixel is shape"
         warnings.warn(
-            f"{origin or 'shape'}: every pixel is shape; the map renders as a flat top face",
+            f"{origin or 'shape'}: {what}; the map renders as a flat top face",
             ExtrutoolWarning,
             stacklevel=2,
         )
         flat = np.zeros((*mask.shape, 2), np.float32)
         flat[..., 0] = 1.0
-        return ExtrusionMap(mask, np.zeros(mask.shape, np.float32), flat, float(max_distance), tileable, chosen)
+        return ExtrusionMap(
+            mask, np.zeros(mask.shape, np.float32), flat, float(max_distance), tileable, chosen, inverted=invert
+        )
     if chosen != "subpixel":
         grey = mask  # only the sub-pixel method reads grey levels
     elif binary:
@@ -209,7 +222,10 @@ def bake(
     else:
         # Grey levels place the outline only next to it: elsewhere (a grey or noisy background,
         # JPEG ringing) they would seed phantom edges, so away from the outline the mask decides.
-        grey = np.where(outline_band(mask), _coverage_about_half(coverage, threshold), mask).astype(np.float32)
+        about_half = _coverage_about_half(coverage, threshold)
+        if invert:  # the same outline, the other side of it covered
+            about_half = 1.0 - about_half
+        grey = np.where(outline_band(mask), about_half, mask).astype(np.float32)
     measured = distances(grey, mask, chosen, tileable=tileable, max_distance=max_distance)
     # Every method gives 0 on shape texels already (sub-pixel ones are clamped at the outline).
     signed, outside = signed_field(measured.outside, measured.inside, mask, chosen, max_distance)
@@ -220,4 +236,5 @@ def bake(
         max_distance=float(max_distance),
         tileable=tileable,
         distance_method=chosen,
+        inverted=invert,
     )

@@ -54,6 +54,9 @@ class ExtrusionMap:
     max_distance: float
     tileable: bool = False
     distance_method: str = "exact"
+    #: Whether the shape is the complement of the image it was baked from (``bake --invert``):
+    #: on a material with a floor, the image's shapes are engraved instead of embossed.
+    inverted: bool = False
     #: The exact pixels this map was read from, if any: writing it again at the same bit depth
     #: gives back those levels instead of re-quantising decoded floats.
     stored_rgba: np.ndarray | None = field(default=None, init=False, compare=False, repr=False)
@@ -80,6 +83,9 @@ class ExtrusionMap:
             "extrutool:tileable": "true" if self.tileable else "false",
             "extrutool:distanceMethod": self.distance_method,
             "extrutool:size": f"{width}x{height}",
+            # Only when set, so maps baked without --invert keep their bytes (and older readers,
+            # which ignore unknown keys anyway, see nothing new).
+            **({"extrutool:inverted": "true"} if self.inverted else {}),
         }
 
     def to_rgba(self, bits: int = 8) -> np.ndarray:
@@ -129,10 +135,18 @@ def map_from_rgba(
         max_distance=max_distance,
         tileable=metadata.get("extrutool:tileable", "false").lower() == "true",
         distance_method=method,
+        inverted=_flag(metadata, "extrutool:inverted", origin),
     )
     # Not an init field, so dataclasses.replace() (new parameters, new pixels) drops it.
     object.__setattr__(extrusion_map, "stored_rgba", _stored_pixels(rgba, bits))
     return extrusion_map
+
+
+def _flag(metadata: dict[str, str], key: str, origin: str | os.PathLike[str]) -> bool:
+    text = metadata.get(key, "false")
+    if text.lower() not in ("true", "false"):
+        raise InputError(f"invalid {key} {text!r}: must be true or false", origin)
+    return text.lower() == "true"
 
 
 def _stored_pixels(rgba: np.ndarray, bits: int) -> np.ndarray:

@@ -7,7 +7,7 @@ import argparse
 from extrutool.commands import arguments
 from extrutool.core.errors import UsageError
 from extrutool.core.march import DEFAULT_MAX_STEPS
-from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial
+from extrutool.gltf.extras import CHART_MODES, DEFAULT_BASE_COLOR, DEFAULT_CHARTS, ExtrusionMaterial
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +57,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--unwrap", action="store_true", help="unwrap with xatlas first and use the atlas as the UV set"
+    )
+    parser.add_argument(
+        "--floor",
+        action="store_true",
+        help="a floor at the extrusion depth where rays meet no shape: the shapes stand on it (emboss; a map "
+        "baked with --invert engraves), and plain viewers see the whole surface",
+    )
+    parser.add_argument(
+        "--charts",
+        choices=CHART_MODES,
+        default=DEFAULT_CHARTS,
+        help="chart maps, which keep the march inside each UV chart of an unwrapped atlas: auto (where the UV "
+        "set is an atlas of non-overlapping charts), on (required), off (default %(default)s)",
     )
     parser.add_argument(
         "--no-normal-map",
@@ -115,5 +128,7 @@ def run(args: argparse.Namespace) -> None:
         uv_set=args.uv_set,
         unwrap=arguments.unwrap_options(args) if args.unwrap else None,
         normal_map=not args.no_normal_map,
+        floor=args.floor,
+        charts=args.charts,
     )
     save_asset(asset, output)

@@ -49,6 +49,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "grey edges), 4sed (the paper's Danielsson transform, for comparison)",
     )
     parser.add_argument("--tileable", action="store_true", help="periodic distances: the map tiles without a seam")
+    parser.add_argument(
+        "--invert",
+        action="store_true",
+        help="bake the shape's complement: on a floor (apply --floor) the shapes are engraved, not embossed",
+    )
 
 
 def run(args: argparse.Namespace) -> None:
@@ -59,7 +64,12 @@ def run(args: argparse.Namespace) -> None:
 
     output = check_output_path(args.output, *args.shape)
     bits = bits_for_path(output, args.bits)
-    options = {"threshold": args.threshold, "max_distance": args.max_distance, "tileable": args.tileable}
+    options = {
+        "threshold": args.threshold,
+        "max_distance": args.max_distance,
+        "tileable": args.tileable,
+        "invert": args.invert,
+    }
     if args.edt is not None:
         options["method"] = args.edt
     if len(args.shape) == 1:

@@ -11,6 +11,7 @@ import copy
 import hashlib
 import os
 import pickle
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,13 +21,13 @@ import pygltflib
 
 from extrutool.baking.atlas import MapAtlas, atlas_from_image, is_atlas_metadata
 from extrutool.baking.extrusion_map import ExtrusionMap, map_from_rgba
-from extrutool.core.errors import InputError, UsageError
+from extrutool.core.errors import ExtrutoolWarning, InputError, UsageError
 from extrutool.core.fileio import write_bytes_atomic
 from extrutool.core.march import DEFAULT_MAX_STEPS
-from extrutool.gltf.attach import attach_extrusion
+from extrutool.gltf.attach import attach_extrusion, targeted_primitives
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import Document, empty_document, load_document, triangle_primitives
-from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial
+from extrutool.gltf.extras import CHART_MODES, DEFAULT_BASE_COLOR, DEFAULT_CHARTS, ExtrusionMaterial
 from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import scene_nodes
 from extrutool.unwrap.options import UnwrapOptions
@@ -45,6 +46,7 @@ class ExtrudedAsset:
     name: str = "extrusion"
     materials: tuple[str, ...] | dict[str, str] | None = None  # names to extrude (atlas: name -> tile); None: all
     normal_map: bool = True  # the fallback normal map (with TANGENT) for viewers without extrutool
+    charts: str = DEFAULT_CHARTS  # chart maps: "auto" (where the UVs are an atlas), "on" (required) or "off"
     # The last encoding (asset_to_glb), under a digest of everything it was made from. Encoding
     # costs most of a preview (the map's PNGs), and apply encodes once to check, so it is kept;
     # but ``document`` (and the map's arrays) can change in place, so a digest of the contents,
@@ -90,6 +92,7 @@ def asset_to_glb(asset: ExtrudedAsset) -> bytes:
         double_sided=asset.double_sided,
         name=asset.name,
         with_normal_map=asset.normal_map,
+        charts=asset.charts,
     )
     glb = document.to_glb()
     if key is not None:
@@ -115,6 +118,7 @@ def _contents_digest(asset: ExtrudedAsset) -> bytes | None:
                 asset.name,
                 asset.materials,
                 asset.normal_map,
+                asset.charts,
             ),
             protocol=pickle.HIGHEST_PROTOCOL,
         )
@@ -154,6 +158,8 @@ def apply(
     uv_set: int = 0,
     unwrap: UnwrapOptions | None = None,
     normal_map: bool = True,
+    floor: bool = False,
+    charts: str = DEFAULT_CHARTS,
     name: str = "extrusion",
 ) -> ExtrudedAsset:
     """Give ``mesh``'s materials the extrusion made from ``extrusion_map``.
@@ -168,6 +174,14 @@ def apply(
     material's name to its tile. ``uv_set`` is the TEXCOORD set the map uses. ``unwrap`` first
     unwraps the mesh with xatlas (:func:`~extrutool.unwrap.unwrap.unwrap_document`) and uses the atlas.
     ``normal_map`` adds the fallback normal map for plain viewers (and TANGENT where missing).
+    ``floor`` puts a floor at the extrusion depth, drawn where a ray meets no shape, so the shapes
+    stand on it (emboss; a map baked with ``invert`` engraves); plain viewers then see the whole
+    surface, opaque, with the shapes' rims in the normal map. ``charts`` says which materials get
+    a chart map (:data:`~extrutool.gltf.extras.CHART_MODES`): ``"auto"`` those whose targeted
+    primitives' UV triangles together are an atlas of non-overlapping charts (an unwrap's),
+    ``"on"`` every one (an error naming the primitive where that is not so), ``"off"`` none.
+    A ``depth`` above a quarter of the targeted surfaces' smallest extent gets an
+    :class:`~extrutool.core.errors.ExtrutoolWarning` (see :func:`smallest_extent`).
     A path is read with :func:`~extrutool.gltf.document.load_document`, a map path with
     :func:`~extrutool.baking.extrusion_map.load_map`.
     """
@@ -175,6 +189,8 @@ def apply(
         raise UsageError(f"base colour must be 4 components (RGBA) in [0, 1], got {tuple(base_color)}")
     if not isinstance(uv_set, int) or not 0 <= uv_set <= 7:
         raise UsageError(f"UV set must be 0 to 7, got {uv_set!r}")
+    if charts not in CHART_MODES:
+        raise UsageError(f"charts must be one of {', '.join(CHART_MODES)}, got {charts!r}")
     document = _document(mesh)
     emap = extrusion_map if isinstance(extrusion_map, (ExtrusionMap, MapAtlas)) else load_any_map(extrusion_map)
     first = next(iter(emap.maps.values())) if isinstance(emap, MapAtlas) else emap
@@ -197,7 +213,17 @@ def apply(
         distance_method=first.distance_method,
         tex_coord=uv_set,
         outward=float(outward),
+        floor=bool(floor),
     )
+    extent = smallest_extent(document, materials)
+    if extent is not None and material.depth > extent / 4.0:
+        warnings.warn(
+            f"{document.origin}: depth {material.depth:g} is more than a quarter of the smallest extent of the "
+            f"targeted surfaces ({extent:.3g} m): the extrusion reaches deep into the object; depth is in scene "
+            "units (metres), not texels or a fraction",
+            ExtrutoolWarning,
+            stacklevel=2,
+        )
     asset = ExtrudedAsset(
         document=document,
         extrusion_map=emap,
@@ -211,9 +237,57 @@ def apply(
         if isinstance(materials, Mapping)
         else tuple(materials),
         normal_map=bool(normal_map),
+        charts=charts,
     )
     asset_to_glb(asset)  # every check (names, UV sets) now, not when the asset is written
     return asset
+
+
+#: Sides of a bounding box shorter than this share of its longest side count as flat (zero).
+FLAT_SIDE = 1e-9
+
+
+def smallest_extent(document: Document, materials: Sequence[str] | Mapping[str, str] | None = None) -> float | None:
+    """The shortest side, in world space (node transforms applied), of the box round every
+    triangle primitive that ``materials`` targets (None: all), leaving out sides that are flat
+    (below :data:`FLAT_SIDE` of the longest): a lone quad's box has no thickness, and a quarter
+    of nothing would call every depth implausible, so a quad's extent is its shorter edge. None
+    when there is no extent at all (no targeted geometry, or a single point)."""
+    reader = document.reader()
+    chosen = {(mesh_index, number) for mesh_index, number, _ in targeted_primitives(document, materials)}
+    if not chosen:
+        return None
+
+    read: dict[tuple[int, int], np.ndarray] = {}
+
+    def positions(mesh_index: int, number: int) -> np.ndarray:
+        if (mesh_index, number) not in read:  # a mesh several nodes draw is read once
+            primitive = document.gltf.meshes[mesh_index].primitives[number]
+            read[mesh_index, number] = reader.accessor(primitive.attributes.POSITION, ("VEC3",)).astype(np.float64)
+        return read[mesh_index, number]
+
+    lows, highs = [], []
+    placed = False
+    for _, node, matrix in scene_nodes(reader):
+        for mesh_index, number in sorted(chosen):
+            if node.mesh == mesh_index:
+                world = positions(mesh_index, number) @ matrix[:3, :3].T + matrix[:3, 3]
+                if len(world):
+                    lows.append(world.min(axis=0))
+                    highs.append(world.max(axis=0))
+                placed = True
+    if not placed:  # meshes no scene node draws: their own coordinates are all there is
+        for mesh_index, number in sorted(chosen):
+            local = positions(mesh_index, number)
+            if len(local):
+                lows.append(local.min(axis=0))
+                highs.append(local.max(axis=0))
+    if not lows:
+        return None
+    sides = np.max(highs, axis=0) - np.min(lows, axis=0)
+    longest = float(sides.max())
+    solid = sides[sides > FLAT_SIDE * longest]
+    return float(solid.min()) if longest > 0 and len(solid) else None
 
 
 def _document(mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str]) -> Document:

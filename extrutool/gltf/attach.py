@@ -2,17 +2,23 @@
 
 Each targeted material gets the extrusion parameters in ``extras["extrutool"]`` (its other
 extras kept), the extrusion map as a texture, and the fallback for plain viewers: the shape as
-its alpha mask (when it has no base colour texture of its own) and the baked normal map (when
-it has none), both repeated like the extrusion through ``KHR_texture_transform``. Primitives
-drawn with a targeted material get NORMAL and TANGENT when they lack them, since a normal map
-needs a tangent frame.
+its alpha mask (when it has no base colour texture of its own, and no floor: a floor covers the
+whole surface, so the material stays opaque) and the baked normal map (when it has none), both
+repeated like the extrusion through ``KHR_texture_transform``. Primitives drawn with a targeted
+material get NORMAL and TANGENT when they lack them, since a normal map needs a tangent frame.
+
+A material whose primitives' extrusion UV set is an atlas of charts that do not overlap (an
+unwrap's) also gets a chart map (:mod:`extrutool.baking.charts`), baked from all its targeted
+primitives' UV triangles together: the chart map belongs to the material, as the extrusion map
+does, so primitives sharing a material share one UV layout's charts.
 """
 
 from __future__ import annotations
 
+import copy
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pygltflib
@@ -21,23 +27,39 @@ from extrutool.baking.atlas import MapAtlas
 from extrutool.baking.extrusion_map import ExtrusionMap
 from extrutool.core.errors import ExtrutoolWarning, InputError, UsageError
 from extrutool.core.frames import vertex_tangents
-from extrutool.gltf.constants import LINEAR, LINEAR_MIPMAP_LINEAR, NEAREST, REPEAT, TEXTURE_TRANSFORM
+from extrutool.gltf.constants import (
+    CLAMP_TO_EDGE,
+    LINEAR,
+    LINEAR_MIPMAP_LINEAR,
+    NEAREST,
+    REPEAT,
+    TEXTURE_TRANSFORM,
+)
 from extrutool.gltf.document import Document, primitive_indices, triangle_primitives
-from extrutool.gltf.extras import DEFAULT_BASE_COLOR, EXTRAS_KEY, ExtrusionMaterial
-from extrutool.gltf.fallback import normal_map, shape_mask
+from extrutool.gltf.extras import (
+    CHART_MODES,
+    DEFAULT_BASE_COLOR,
+    DEFAULT_CHARTS,
+    DEFAULT_ROUGHNESS,
+    EXTRAS_KEY,
+    ExtrusionMaterial,
+)
+from extrutool.gltf.fallback import FALLBACK_MARK, FALLBACK_NAMES, normal_map, shape_mask
 from extrutool.gltf.mesh import vertex_normals
 
 
 @dataclass(frozen=True)
 class Attached:
-    """Which materials now carry the extrusion (by index), and the extrusion map's texture."""
+    """Which materials now carry the extrusion (by index), the extrusion map's texture, and
+    each material's chart map texture (materials without one are absent)."""
 
     materials: tuple[int, ...]
     map_texture: int
+    chart_textures: Mapping[int, int] = field(default_factory=dict)
 
 
-def _texture(document: Document, image: int, sampler: int, name: str) -> int:
-    document.gltf.textures.append(pygltflib.Texture(sampler=sampler, source=image, name=name))
+def _texture(document: Document, image: int, sampler: int, name: str, extras: dict | None = None) -> int:
+    document.gltf.textures.append(pygltflib.Texture(sampler=sampler, source=image, name=name, extras=extras or {}))
     return len(document.gltf.textures) - 1
 
 
@@ -47,6 +69,21 @@ def _texture_info(document: Document, cls, index: int, tex_coord: int, transform
         info.extensions = {TEXTURE_TRANSFORM: transform}
         document.use_extension(TEXTURE_TRANSFORM)
     return info
+
+
+def targeted_primitives(
+    document: Document, materials: Sequence[str] | Mapping[str, str] | None = None
+) -> list[tuple[int, int, pygltflib.Primitive]]:
+    """(mesh index, primitive index, primitive) of each triangle primitive that ``materials``
+    (as :func:`attach_extrusion` takes them; None: every material, and primitives without one)
+    would extrude."""
+    names = list(materials) if isinstance(materials, Mapping) else materials
+    targets, bare_primitives = _targets(document, names)
+    return [
+        (mesh_index, number, primitive)
+        for mesh_index, number, primitive in triangle_primitives(document)
+        if primitive.material in targets or (primitive.material is None and bare_primitives)
+    ]
 
 
 def _targets(document: Document, names: Sequence[str] | None) -> tuple[dict[int, str | None], bool]:
@@ -73,7 +110,7 @@ class _Images:
 
     extrusion: np.ndarray
     metadata: dict[str, str]
-    mask: np.ndarray
+    mask: np.ndarray | None  # None with a floor: the surface stays opaque
     normals: np.ndarray | None
 
 
@@ -93,7 +130,7 @@ def _plan(
         images = _Images(
             extrusion_map.to_rgba(8),
             extrusion_map.metadata(),
-            shape_mask(extrusion_map),
+            None if material.floor else shape_mask(extrusion_map),
             normal_map(extrusion_map) if with_normal_map else None,
         )
         transform = {"scale": list(tiles)} if tiles != (1.0, 1.0) else None
@@ -129,7 +166,7 @@ def _plan(
     images = _Images(
         atlas.rgba(8),
         atlas.metadata(),
-        atlas.pack({name: shape_mask(emap) for name, emap in atlas.maps.items()}),
+        None if material.floor else atlas.pack({name: shape_mask(emap) for name, emap in atlas.maps.items()}),
         atlas.pack({name: normal_map(emap) for name, emap in atlas.maps.items()}) if with_normal_map else None,
     )
     return images, list(materials), plan
@@ -145,12 +182,18 @@ def attach_extrusion(
     double_sided: bool = False,
     name: str = "extrusion",
     with_normal_map: bool = True,
+    charts: str = DEFAULT_CHARTS,
+    chart_size: int | None = None,
 ) -> Attached:
     """Give the named ``materials`` (default: every material, and primitives without one) the
     extrusion; modifies ``document`` in place. With an atlas, ``materials`` maps each material
     name to its tile, and every material addresses its tile of the one shared texture.
     ``with_normal_map``: add the fallback normal map (and the TANGENT it needs); without it
-    plain viewers see the shape mask alone."""
+    plain viewers see the shape mask alone (with a floor: the plain surface).
+    ``charts`` (one of :data:`~extrutool.gltf.extras.CHART_MODES`) says which materials get a chart map of
+    ``chart_size`` texels a side (default :data:`~extrutool.baking.charts.CHART_MAP_SIZE`)."""
+    if charts not in CHART_MODES:
+        raise UsageError(f"charts must be one of {', '.join(CHART_MODES)}, got {charts!r}")
     gltf = document.gltf
     images, names, plan = _plan(extrusion_map, material, materials, with_normal_map, document.origin)
     targets, bare_primitives = _targets(document, names)
@@ -174,17 +217,25 @@ def attach_extrusion(
     map_texture = _texture(
         document, document.add_png(images.extrusion, "extrusion map", images.metadata), exact, "extrusion map"
     )
-    mask_texture = _texture(document, document.add_png(images.mask, "shape mask"), smooth, "shape mask")
+    mask_texture = None
+    if images.mask is not None:
+        mask_name = FALLBACK_NAMES["mask"]
+        mask_texture = _texture(
+            document, document.add_png(images.mask, mask_name), smooth, mask_name, copy.deepcopy(FALLBACK_MARK)
+        )
     normal_texture = None
     if images.normals is not None:
-        normal_texture = _texture(document, document.add_png(images.normals, "shape normals"), smooth, "shape normals")
+        normals_name = FALLBACK_NAMES["normals"]
+        normal_texture = _texture(
+            document, document.add_png(images.normals, normals_name), smooth, normals_name, copy.deepcopy(FALLBACK_MARK)
+        )
 
     if bare_primitives and any(p.material is None for p in drawn):
         gltf.materials.append(
             pygltflib.Material(
                 name=name,
                 pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
-                    baseColorFactor=list(base_color), metallicFactor=0.0, roughnessFactor=0.8
+                    baseColorFactor=list(base_color), metallicFactor=0.0, roughnessFactor=DEFAULT_ROUGHNESS
                 ),
             )
         )
@@ -193,6 +244,23 @@ def attach_extrusion(
         for primitive in drawn:
             if primitive.material is None:
                 primitive.material = new_index
+    chart_textures: dict[int, int] = {}
+    if charts != "off":
+        drawn_by_material: dict[int, list[tuple[str, pygltflib.Primitive]]] = {}
+        for mesh_index, number, primitive in primitives:
+            if id(primitive) in drawn_ids:
+                label = f"{gltf.meshes[mesh_index].name or mesh_index}/{number}"
+                drawn_by_material.setdefault(primitive.material, []).append((label, primitive))
+        chart_maps = _chart_maps(document, drawn_by_material, tex_coord, charts == "on", chart_size)
+        if chart_maps:
+            # Chart numbers are labels, never blended; and a chart map covers the UV square once,
+            # so a read just outside it must see the edge, not the far side.
+            gltf.samplers.append(
+                pygltflib.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=CLAMP_TO_EDGE, wrapT=CLAMP_TO_EDGE)
+            )
+            clamped = len(gltf.samplers) - 1
+            for index, chart in sorted(chart_maps.items()):
+                chart_textures[index] = _texture(document, document.add_png(chart, "chart map"), clamped, "chart map")
     with_our_normals: set[int] = set()
     for index, chosen_by in sorted(targets.items()):
         extrusion, transform = plan[chosen_by] if chosen_by in plan else plan[None]
@@ -204,10 +272,17 @@ def attach_extrusion(
             raise InputError(
                 f"material {label}: its extras are not a JSON object; cannot add extrutool's", document.origin
             )
-        target.extras = {**target.extras, EXTRAS_KEY: extrusion.to_extras(map_texture_index=map_texture)}
+        target.extras = {
+            **target.extras,
+            EXTRAS_KEY: extrusion.to_extras(
+                map_texture_index=map_texture, chart_texture_index=chart_textures.get(index)
+            ),
+        }
         pbr = target.pbrMetallicRoughness or pygltflib.PbrMetallicRoughness()
         target.pbrMetallicRoughness = pbr
-        if pbr.baseColorTexture is None:
+        if mask_texture is None:
+            pass  # a floor: every pixel of the surface is drawn, so plain viewers get no mask either
+        elif pbr.baseColorTexture is None:
             pbr.baseColorTexture = _texture_info(document, pygltflib.TextureInfo, mask_texture, tex_coord, transform)
             target.alphaMode, target.alphaCutoff = "MASK", 0.5
         else:
@@ -234,7 +309,77 @@ def attach_extrusion(
     for mesh_index, number, primitive in primitives:
         if primitive.material in with_our_normals:
             _add_frame(document, primitive, f"{gltf.meshes[mesh_index].name or mesh_index}/{number}", tex_coord)
-    return Attached(tuple(sorted(targets)), map_texture)
+    return Attached(tuple(sorted(targets)), map_texture, chart_textures)
+
+
+def _chart_maps(
+    document: Document,
+    drawn_by_material: Mapping[int, Sequence[tuple[str, pygltflib.Primitive]]],
+    tex_coord: int,
+    required: bool,
+    size: int | None,
+) -> dict[int, np.ndarray]:
+    """Each material's chart map from all its primitives' UV triangles together (materials
+    whose UVs are not an atlas of non-overlapping charts get none, or with ``required`` an
+    error naming the primitive)."""
+    from extrutool.baking.charts import CHART_MAP_SIZE, chart_map_with_reason  # only when charts are baked
+
+    side = CHART_MAP_SIZE if size is None else size
+    found: dict[int, np.ndarray] = {}
+    for index, drawn in drawn_by_material.items():
+        layouts = [_uv_triangles(document, primitive, label, tex_coord) for label, primitive in drawn]
+        chart, reason = chart_map_with_reason(*_concatenated(layouts), side)
+        if chart is not None:
+            found[index] = chart
+            continue
+        # Name what is wrong: a primitive whose own UVs are no atlas, else that they overlap together.
+        if len(drawn) == 1:
+            alone = [(drawn[0][0], reason)]
+        else:
+            alone = [
+                (label, why)
+                for (label, _), layout in zip(drawn, layouts, strict=True)
+                if (why := chart_map_with_reason(*layout, side)[1])
+            ]
+        material = document.gltf.materials[index].name or f"#{index}"
+        if alone:
+            problem = "; ".join(
+                f"primitive {label} (material {material}): TEXCOORD_{tex_coord} is not an atlas of "
+                f"non-overlapping charts ({why})"
+                for label, why in alone
+            )
+        else:
+            problem = (
+                f"material {material}: the UV charts of its primitives {', '.join(label for label, _ in drawn)} "
+                f"overlap one another in TEXCOORD_{tex_coord} ({reason})"
+            )
+        if required:
+            raise UsageError(
+                f"{problem}, so it can have no chart map; unwrap it (apply --unwrap) or use --charts auto",
+                document.origin,
+            )
+        if not alone:  # each primitive is unwrapped, so a chart map was surely meant
+            warnings.warn(f"{document.origin}: {problem}: it gets no chart map", ExtrutoolWarning, stacklevel=3)
+    return found
+
+
+def _uv_triangles(
+    document: Document, primitive: pygltflib.Primitive, label: str, tex_coord: int
+) -> tuple[np.ndarray, np.ndarray]:
+    uvs = document.reader().accessor(getattr(primitive.attributes, f"TEXCOORD_{tex_coord}"), ("VEC2",))
+    triangles = primitive_indices(document, primitive, label)
+    if len(triangles) and triangles.max() >= len(uvs):
+        raise InputError(f"primitive {label} has fewer TEXCOORD_{tex_coord} than positions", document.origin)
+    return uvs.astype(np.float64), triangles
+
+
+def _concatenated(layouts: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    if len(layouts) == 1:
+        return layouts[0]
+    offsets = np.cumsum([0] + [len(uvs) for uvs, _ in layouts[:-1]])
+    uvs = np.concatenate([uvs for uvs, _ in layouts])
+    triangles = np.concatenate([triangles + offset for (_, triangles), offset in zip(layouts, offsets, strict=True)])
+    return uvs, triangles
 
 
 def _add_frame(document: Document, primitive: pygltflib.Primitive, name: str, tex_coord: int) -> None:

@@ -10,20 +10,28 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from extrutool.baking.extrusion_map import DISTANCE_METHODS
 from extrutool.core.errors import InputError, UsageError
 from extrutool.core.march import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 
 EXTRAS_KEY = "extrutool"
-#: Version 1; version 2 adds ``mapRegion`` (a tile of an atlas texture) and is written only by
-#: materials that have one, so assets without atlases stay readable by version-1 readers.
+#: Version 1; version 2 adds ``mapRegion`` (a tile of an atlas texture); version 3 adds ``floor``
+#: and ``chartMap``. Each is written only by materials that use what it adds, so assets without
+#: atlases, floors and chart maps stay readable by older readers.
 SCHEMA_VERSION = 1
 ATLAS_SCHEMA_VERSION = 2
-READABLE_VERSIONS = (SCHEMA_VERSION, ATLAS_SCHEMA_VERSION)
+FLOOR_SCHEMA_VERSION = 3
+READABLE_VERSIONS = (SCHEMA_VERSION, ATLAS_SCHEMA_VERSION, FLOOR_SCHEMA_VERSION)
+#: Which materials ``apply`` gives a chart map (``chartMap``): "auto" those whose UV set is an
+#: atlas of non-overlapping charts, "on" every one (an error where it is not an atlas), "off" none.
+CHART_MODES = ("auto", "on", "off")
+DEFAULT_CHARTS = "auto"
 #: Base colour (linear RGBA) of an extrusion material, and of primitives without a material.
-DEFAULT_BASE_COLOR = (0.8, 0.8, 0.8, 1.0)
+DEFAULT_BASE_COLOR = (0.5, 0.5, 0.5, 1.0)
+#: Roughness of a new extrusion material (a dielectric, metallic 0): matte, with a soft sheen.
+DEFAULT_ROUGHNESS = 0.8
 
 
 @dataclass(frozen=True)
@@ -32,7 +40,8 @@ class ExtrusionMaterial:
 
     ``depth`` is in scene units (metres) along the surface normal; ``max_distance`` is the
     map's distance normalisation in texels; ``tiles`` is how often the map repeats over the
-    unit UV square; ``max_steps`` bounds the march.
+    unit UV square; ``max_steps`` bounds the march. ``floor``: a ray that meets no shape
+    draws a floor at the extrusion depth instead of nothing (emboss; an inverted map engraves).
     """
 
     depth: float
@@ -45,16 +54,22 @@ class ExtrusionMaterial:
     tex_coord: int = 0
     outward: float = 0.0  # texels: the wall is the level set at this distance from the shape
     map_region: tuple[int, int, int, int] | None = None  # x, y, width, height of the map in an atlas
+    floor: bool = False
 
     def __post_init__(self) -> None:
         problem = _check(self)
         if problem:
             raise UsageError(problem)
 
-    def to_extras(self, map_texture_index: int) -> dict[str, Any]:
-        """The JSON object stored under ``extras["extrutool"]``."""
-        extras = {
-            "version": SCHEMA_VERSION if self.map_region is None else ATLAS_SCHEMA_VERSION,
+    def to_extras(self, map_texture_index: int, chart_texture_index: int | None = None) -> dict[str, Any]:
+        """The JSON object stored under ``extras["extrutool"]``, in the oldest schema version
+        that holds it; ``chart_texture_index`` is the material's chart map, if it has one."""
+        if self.floor or chart_texture_index is not None:
+            version = FLOOR_SCHEMA_VERSION
+        else:
+            version = SCHEMA_VERSION if self.map_region is None else ATLAS_SCHEMA_VERSION
+        extras: dict[str, Any] = {
+            "version": version,
             "extrusionMap": {"index": map_texture_index, "texCoord": self.tex_coord},
             "depth": float(self.depth),
             "maxDistance": float(self.max_distance),
@@ -67,7 +82,19 @@ class ExtrusionMaterial:
         }
         if self.map_region is not None:
             extras["mapRegion"] = [int(v) for v in self.map_region]
+        if version == FLOOR_SCHEMA_VERSION:
+            extras["floor"] = bool(self.floor)
+            if chart_texture_index is not None:
+                extras["chartMap"] = {"index": int(chart_texture_index)}
         return extras
+
+
+class MaterialExtras(NamedTuple):
+    """A material's extrutool extras, read: its parameters and the textures they name."""
+
+    material: ExtrusionMaterial
+    map_texture: int  # the extrusion map's glTF texture index
+    chart_texture: int | None = None  # the chart map's (schema version 3), if the material has one
 
 
 def _check(material: ExtrusionMaterial) -> str | None:
@@ -95,6 +122,8 @@ def _check(material: ExtrusionMaterial) -> str | None:
         return f"mapRegion must be [x, y, width, height] with the map's size, got {region}"
     if material.distance_method not in DISTANCE_METHODS:
         return f"distanceMethod must be one of {', '.join(DISTANCE_METHODS)}, got {material.distance_method!r}"
+    if not isinstance(material.floor, bool):
+        return f"floor must be true or false, got {material.floor!r}"
     return None
 
 
@@ -104,8 +133,8 @@ def _finite(value: object) -> bool:
 
 def material_from_extras(
     extras: Any, origin: str | os.PathLike[str], material_name: str = "material"
-) -> tuple[ExtrusionMaterial, int] | None:
-    """Parse ``extras["extrutool"]``; None when the material has none. Returns (material, texture index)."""
+) -> MaterialExtras | None:
+    """Parse ``extras["extrutool"]``; None when the material has none."""
     if not isinstance(extras, dict) or EXTRAS_KEY not in extras:
         return None
     data = extras[EXTRAS_KEY]
@@ -121,13 +150,30 @@ def material_from_extras(
     if version not in READABLE_VERSIONS or isinstance(version, bool):
         if isinstance(version, int) and not isinstance(version, bool) and version > newest:
             raise fail(f"schema version {version} is newer than this extrutool reads ({newest}); upgrade extrutool")
-        raise fail(f"unsupported schema version {version!r} (this extrutool reads 1 and 2)")
+        readable = ", ".join(str(v) for v in READABLE_VERSIONS[:-1])
+        raise fail(f"unsupported schema version {version!r} (this extrutool reads {readable} and {newest})")
     region = data.get("mapRegion")
-    if version == ATLAS_SCHEMA_VERSION:
+    # Version 3 holds everything version 2 does: an atlas tile with a floor keeps its mapRegion.
+    if version == ATLAS_SCHEMA_VERSION or (version == FLOOR_SCHEMA_VERSION and region is not None):
         if not (isinstance(region, list) and len(region) == 4 and all(_is_index(v) for v in region)):
-            raise fail("mapRegion must be [x, y, width, height] in texels (schema version 2)")
+            raise fail(f"mapRegion must be [x, y, width, height] in texels (schema version {version})")
     elif region is not None:
-        raise fail("mapRegion needs schema version 2")
+        raise fail("mapRegion needs schema version 2 or later")
+    chart_texture = None
+    if version == FLOOR_SCHEMA_VERSION:
+        if "floor" not in data:
+            raise fail("missing field floor (schema version 3)")
+        if not isinstance(data["floor"], bool):
+            raise fail("floor must be true or false")
+        if "chartMap" in data:
+            chart = data["chartMap"]
+            if not isinstance(chart, dict) or not _is_index(chart.get("index")):
+                raise fail("chartMap.index must be a texture index")
+            chart_texture = int(chart["index"])
+    else:
+        for key in ("floor", "chartMap"):
+            if key in data:
+                raise fail(f"{key} needs schema version 3")
     required = (
         "extrusionMap",
         "depth",
@@ -172,10 +218,11 @@ def material_from_extras(
             tex_coord=int(tex_coord),
             outward=float(data["outward"]),
             map_region=None if region is None else tuple(int(v) for v in region),
+            floor=bool(data.get("floor", False)),
         )
     except UsageError as error:
         raise fail(error.message) from None
-    return material, int(texture["index"])
+    return MaterialExtras(material, int(texture["index"]), chart_texture)
 
 
 def _is_index(value: object) -> bool:

@@ -14,6 +14,19 @@ from extrutool.baking.extrusion_map import ExtrusionMap
 
 DEFAULT_BEVEL_TEXELS = 4.0
 
+#: The fallback textures' names, and the mark in their ``extras``: extrutool's own preview draws
+#: the real extrusion instead, so it leaves out the textures ``apply`` added for other viewers
+#: (and the MASK alpha mode the shape mask came with). Assets written before the mark are known
+#: by the names.
+FALLBACK_NAMES = {"mask": "shape mask", "normals": "shape normals"}
+FALLBACK_MARK = {"extrutool": {"fallback": True}}
+
+
+def is_fallback_texture(name: object, extras: object) -> bool:
+    """Whether a texture (its ``name`` and ``extras``) is one of extrutool's fallback textures."""
+    ours = extras.get("extrutool") if isinstance(extras, dict) else None
+    return (isinstance(ours, dict) and ours.get("fallback") is True) or name in FALLBACK_NAMES.values()
+
 
 def shape_mask(extrusion_map: ExtrusionMap) -> np.ndarray:
     """RGBA8, white, opaque where the shape is and transparent elsewhere."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -27,13 +28,23 @@ _TEXT_MESH_SUFFIXES = (".obj", ".ply", ".stl")  # files trimesh parses itself (n
 
 @dataclass(frozen=True)
 class SurfaceMesh:
-    """A triangle mesh in world space: float32 positions, unit normals, UVs; uint32 indices."""
+    """A triangle mesh in world space: float32 positions, unit normals, UVs; uint32 indices.
+
+    ``uvs`` is the UV set the extrusion marches in (its frames come from it). The rest is what
+    the surface's glTF material reads: ``uv_sets``, every TEXCOORD_n the primitive has (n from 0,
+    up to :data:`~extrutool.gltf.materials.MAX_UV_SETS`), (N, 2) in glTF's convention (v down);
+    ``colors``, COLOR_0 as (N, 4) linear RGBA; ``tangents``, TANGENT as (N, 4): unit xyz and a
+    handedness w of +1 or -1, the bitangent being ``w * cross(normal, xyz)``.
+    """
 
     positions: np.ndarray
     normals: np.ndarray
     uvs: np.ndarray
     indices: np.ndarray
     name: str = "mesh"
+    uv_sets: tuple[np.ndarray, ...] = ()
+    colors: np.ndarray | None = None
+    tangents: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         count = len(self.positions)
@@ -41,6 +52,12 @@ class SurfaceMesh:
             raise ValueError("positions, normals and uvs must be (N,3), (N,3) and (N,2)")
         if self.indices.ndim != 2 or self.indices.shape[1] != 3:
             raise ValueError("indices must be (M, 3)")
+        if not isinstance(self.uv_sets, tuple) or any(np.shape(uv) != (count, 2) for uv in self.uv_sets):
+            raise ValueError("uv_sets must be a tuple of (N,2) arrays")
+        if self.colors is not None and np.shape(self.colors) != (count, 4):
+            raise ValueError("colors must be (N,4)")
+        if self.tangents is not None and np.shape(self.tangents) != (count, 4):
+            raise ValueError("tangents must be (N,4)")
 
     @property
     def bounds(self) -> np.ndarray:
@@ -48,14 +65,34 @@ class SurfaceMesh:
         return np.stack([self.positions.min(axis=0), self.positions.max(axis=0)])
 
     def transformed(self, matrix: np.ndarray) -> SurfaceMesh:
-        """A copy moved by a 4x4 affine ``matrix`` (normals by its inverse transpose)."""
+        """A copy moved by a 4x4 affine ``matrix`` (normals by its inverse transpose, tangents by
+        its linear part; colours and UVs as they are).
+
+        A mirroring matrix (negative determinant) negates the tangents' w: the bitangent, dP/dv,
+        moves with the matrix like any direction, but ``cross(normal, tangent)`` of the moved
+        vectors turns round (cross(M a, M b) = det(M) M^-T cross(a, b)), so w must flip for
+        ``w * cross(normal, tangent)`` to keep pointing along dP/dv."""
         linear = matrix[:3, :3].astype(np.float64)
         positions = self.positions @ linear.T + matrix[:3, 3]
         normals = self.normals @ np.linalg.inv(linear)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-12)
-        indices = self.indices if np.linalg.det(linear) > 0 else self.indices[:, ::-1]
+        mirrored = np.linalg.det(linear) < 0
+        indices = self.indices[:, ::-1] if mirrored else self.indices
+        tangents = None
+        if self.tangents is not None:
+            directions = self.tangents[:, :3].astype(np.float64) @ linear.T
+            directions /= np.maximum(np.linalg.norm(directions, axis=1, keepdims=True), 1e-12)
+            signs = -self.tangents[:, 3:] if mirrored else self.tangents[:, 3:]
+            tangents = np.hstack([directions, signs]).astype(np.float32)
         return SurfaceMesh(
-            positions.astype(np.float32), normals.astype(np.float32), self.uvs, np.ascontiguousarray(indices), self.name
+            positions.astype(np.float32),
+            normals.astype(np.float32),
+            self.uvs,
+            np.ascontiguousarray(indices),
+            self.name,
+            self.uv_sets,
+            self.colors,
+            tangents,
         )
 
 
@@ -72,9 +109,19 @@ def vertex_normals(positions: np.ndarray, indices: np.ndarray) -> np.ndarray:
 
 
 def surface_mesh(
-    positions: np.ndarray, indices: np.ndarray, uvs: np.ndarray, normals: np.ndarray | None = None, name: str = "mesh"
+    positions: np.ndarray,
+    indices: np.ndarray,
+    uvs: np.ndarray,
+    normals: np.ndarray | None = None,
+    name: str = "mesh",
+    *,
+    uv_sets: Sequence[np.ndarray] = (),
+    colors: np.ndarray | None = None,
+    tangents: np.ndarray | None = None,
 ) -> SurfaceMesh:
-    """Build a checked :class:`SurfaceMesh` from arrays (UVs in glTF convention)."""
+    """Build a checked :class:`SurfaceMesh` from arrays (UVs in glTF convention). ``colors``
+    may be RGB (alpha 1 is added) or RGBA; ``tangents`` are made unit with a w of +-1
+    (:func:`unit_tangents`)."""
     positions = np.ascontiguousarray(positions, np.float32)
     indices = np.ascontiguousarray(indices, np.uint32).reshape(-1, 3)
     uvs = np.ascontiguousarray(uvs, np.float32)
@@ -88,7 +135,44 @@ def surface_mesh(
         if bad.any():
             normals[bad] = vertex_normals(positions, indices)[bad]
         normals = normals.astype(np.float32)
-    return SurfaceMesh(positions, normals, uvs, indices, name)
+    if colors is not None:
+        colors = np.asarray(colors, np.float32)
+        if colors.ndim == 2 and colors.shape[1] == 3:
+            colors = np.hstack([colors, np.ones((len(colors), 1), np.float32)])
+        colors = np.ascontiguousarray(colors)
+    return SurfaceMesh(
+        positions,
+        normals,
+        uvs,
+        indices,
+        name,
+        tuple(np.ascontiguousarray(uv, np.float32) for uv in uv_sets),
+        colors,
+        None if tangents is None else unit_tangents(tangents, normals),
+    )
+
+
+def unit_tangents(tangents: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """glTF TANGENTs (N, 4) made exact: xyz unit, w the sign of the given w (+1 where it is 0).
+    A zero xyz, which gives no direction, becomes a unit vector perpendicular to the vertex's
+    normal. Non-finite values are refused (ValueError): readers check them first."""
+    tangents = np.asarray(tangents, np.float64)
+    if tangents.ndim != 2 or tangents.shape[1] != 4:
+        raise ValueError("tangents must be (N,4)")
+    if not np.isfinite(tangents).all():
+        raise ValueError("tangents must be finite")
+    directions = tangents[:, :3]
+    length = np.linalg.norm(directions, axis=1, keepdims=True)
+    directions = directions / np.maximum(length, 1e-30)
+    degenerate = length[:, 0] <= 1e-12
+    if degenerate.any():
+        normal = np.asarray(normals, np.float64)[degenerate]
+        # Cross with the axis least along the normal: never parallel to it.
+        axis = np.eye(3)[np.argmin(np.abs(normal), axis=1)]
+        fallback = np.cross(normal, axis)
+        directions[degenerate] = fallback / np.maximum(np.linalg.norm(fallback, axis=1, keepdims=True), 1e-30)
+    signs = np.where(tangents[:, 3:] < 0, -1.0, 1.0)
+    return np.ascontiguousarray(np.hstack([directions, signs]), np.float32)
 
 
 def load_mesh(path: str | os.PathLike[str]) -> list[SurfaceMesh]:

@@ -8,8 +8,9 @@ import numpy as np
 import pygltflib
 
 from extrutool.core.errors import InputError
-from extrutool.gltf.constants import INDEX_COMPONENT_TYPES
+from extrutool.gltf.constants import COLOR_COMPONENT_TYPES, FLOAT_COMPONENT, INDEX_COMPONENT_TYPES
 from extrutool.gltf.extras import ExtrusionMaterial
+from extrutool.gltf.materials import MAX_UV_SETS
 from extrutool.gltf.mesh import SurfaceMesh, surface_mesh
 from extrutool.gltf.reader import GltfReader, finite_numbers
 
@@ -78,6 +79,10 @@ def scene_nodes(reader: GltfReader):
 def primitive_mesh(
     reader: GltfReader, primitive: pygltflib.Primitive, extrusion: ExtrusionMaterial | None, name: str
 ) -> SurfaceMesh:
+    """A primitive's geometry, checked: POSITION, indices, NORMAL, the extrusion's UV set (as
+    ``uvs``), and what its glTF material reads: TEXCOORD_0 up to TEXCOORD_3 (the first missing
+    set ends them), COLOR_0 and TANGENT. JOINTS_0, WEIGHTS_0 and morph targets are not read:
+    the preview draws the bind pose."""
     attributes = primitive.attributes
     if attributes is None or attributes.POSITION is None:
         raise reader.fail(f"primitive {name} has no POSITION")
@@ -94,15 +99,45 @@ def primitive_mesh(
         raise reader.fail(f"primitive {name} has indices outside its {count} vertices")
     if not np.isfinite(positions).all():
         raise reader.fail(f"primitive {name} has NaN or infinite positions")
+
+    def attribute(semantic: str, types: tuple[str, ...]) -> np.ndarray | None:
+        """The attribute's values (None when the primitive has none), checked: one finite value
+        per vertex."""
+        accessor = getattr(attributes, semantic, None)
+        if accessor is None:
+            return None
+        kind = reader.item(reader.gltf.accessors, accessor, "accessor").type
+        if kind not in types:
+            raise reader.fail(f"primitive {name}: {semantic} must be {' or '.join(types)}, not {kind}")
+        values = reader.accessor(accessor, types).astype(np.float32)
+        if len(values) != count:
+            raise reader.fail(
+                f"primitive {name} has attributes of different lengths ({semantic}: {len(values)}, POSITION: {count})"
+            )
+        if not np.isfinite(values).all():
+            raise reader.fail(f"primitive {name} has NaN or infinite {semantic} values")
+        return values
+
+    uv_sets: list[np.ndarray] = []
+    while len(uv_sets) < MAX_UV_SETS and (uv := attribute(f"TEXCOORD_{len(uv_sets)}", ("VEC2",))) is not None:
+        uv_sets.append(uv)
     tex_coord = extrusion.tex_coord if extrusion else 0
-    uv_accessor = getattr(attributes, f"TEXCOORD_{tex_coord}", None)
-    if uv_accessor is not None:
-        uvs = reader.accessor(uv_accessor, ("VEC2",)).astype(np.float32)
-    elif extrusion is not None:
-        raise reader.fail(f"primitive {name} has no TEXCOORD_{tex_coord} for its extrusion material")
-    else:
+    uvs = uv_sets[tex_coord] if tex_coord < len(uv_sets) else attribute(f"TEXCOORD_{tex_coord}", ("VEC2",))
+    if uvs is None:
+        if extrusion is not None:
+            raise reader.fail(f"primitive {name} has no TEXCOORD_{tex_coord} for its extrusion material")
         uvs = np.zeros((count, 2), np.float32)
     normals = reader.accessor(attributes.NORMAL, ("VEC3",)) if attributes.NORMAL is not None else None
-    if len(uvs) != count or (normals is not None and len(normals) != count):
+    if normals is not None and len(normals) != count:
         raise reader.fail(f"primitive {name} has attributes of different lengths")
-    return surface_mesh(positions, indices.reshape(-1, 3), uvs, normals, name)
+    if attributes.COLOR_0 is not None:
+        component = reader.item(reader.gltf.accessors, attributes.COLOR_0, "accessor")
+        if component.componentType not in COLOR_COMPONENT_TYPES or (
+            component.componentType != FLOAT_COMPONENT and not component.normalized
+        ):
+            raise reader.fail(f"primitive {name}: COLOR_0 must be floats, or normalized unsigned bytes or shorts")
+    colors = attribute("COLOR_0", ("VEC3", "VEC4"))
+    tangents = attribute("TANGENT", ("VEC4",))
+    return surface_mesh(
+        positions, indices.reshape(-1, 3), uvs, normals, name, uv_sets=uv_sets, colors=colors, tangents=tangents
+    )

@@ -1,7 +1,8 @@
 """The scene ``preview`` renders: world-space primitives with their extrusion materials resolved.
 
-Reading walks the default scene's node tree, decodes accessors with bounds checks and resolves
-each material's extrutool extras, so the preview renders exactly what was shipped. (Writing is
+Reading walks the default scene's node tree, decodes accessors with bounds checks, reads each
+material's glTF shading inputs (:mod:`extrutool.gltf.materials`) and resolves its extrutool
+extras, so the preview renders exactly what was shipped. (Writing is
 :mod:`extrutool.gltf.document` and :mod:`extrutool.gltf.attach`.)
 """
 
@@ -9,9 +10,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+import pygltflib
 
 from extrutool.core.camera import Camera
 from extrutool.core.errors import InputError
@@ -19,21 +21,33 @@ from extrutool.core.fileio import readable_file
 from extrutool.gltf.cameras import node_camera
 from extrutool.gltf.checks import check_triangle_budget
 from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS, TRIANGLE_MODES
-from extrutool.gltf.extras import DEFAULT_BASE_COLOR, ExtrusionMaterial, material_from_extras
+from extrutool.gltf.extras import ExtrusionMaterial, material_from_extras
+from extrutool.gltf.fallback import is_fallback_texture
+from extrutool.gltf.materials import SLOT_FIELDS, SurfaceMaterial, material_label, read_material
 from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
-from extrutool.gltf.reader import GltfReader, finite_numbers, read_gltf_file
+from extrutool.gltf.reader import GltfReader, read_gltf_file
 
 
 @dataclass(frozen=True)
 class Primitive:
-    """One drawable primitive in world space, with its extrusion parameters if it has any."""
+    """One drawable primitive in world space: its glTF material, and its extrusion parameters
+    and maps if it has any."""
 
     mesh: SurfaceMesh
-    base_color: tuple[float, float, float, float]
+    material: SurfaceMaterial = field(default_factory=SurfaceMaterial)  # the spec's default material
     extrusion: ExtrusionMaterial | None = None
     map_pixels: np.ndarray | None = None  # H x W x 4 as stored: uint8 levels, or float32 in [0, 1]
-    double_sided: bool = False
+    chart_pixels: np.ndarray | None = None  # H x W x 4 uint8: the extrusion's chart map, if any
+
+    @property
+    def base_color(self) -> tuple[float, float, float, float]:
+        """The material's linear RGBA base colour factor."""
+        return self.material.base_color
+
+    @property
+    def double_sided(self) -> bool:
+        return self.material.double_sided
 
 
 @dataclass(frozen=True)
@@ -44,6 +58,10 @@ class Scene:
     #: Cameras the asset names but extrutool cannot look through, with the reason (an
     #: orthographic one, a yfov out of range): refused when asked for, harmless otherwise.
     camera_problems: Mapping[str, str] = field(default_factory=dict, compare=False)
+    #: The pixels of every texture the primitives' materials read, by glTF texture index: H x W
+    #: x 4 (grey replicated to RGB, opaque where the image has no alpha), uint8 levels for 8-bit
+    #: images and float32 in [0, 1] for 16-bit ones. Extrusion maps are the primitives' own.
+    textures: Mapping[int, np.ndarray] = field(default_factory=dict, compare=False)
 
     @property
     def bounds(self) -> np.ndarray:
@@ -57,8 +75,120 @@ class Scene:
         return np.stack([np.min(lows, axis=0), np.max(highs, axis=0)])
 
 
+@dataclass(frozen=True)
+class ResolvedMaterial:
+    """What one glTF material gives each primitive that uses it."""
+
+    surface: SurfaceMaterial = field(default_factory=SurfaceMaterial)
+    extrusion: ExtrusionMaterial | None = None
+    map_pixels: np.ndarray | None = None
+    chart_pixels: np.ndarray | None = None
+
+
+def resolve_material(reader: GltfReader, index: int | None) -> ResolvedMaterial:
+    """Material ``index`` (None: the specification's default material) read whole: its shading
+    inputs and, when its extras carry one, its extrusion with the maps it names."""
+    if index is None:
+        return ResolvedMaterial()
+    gltf = reader.gltf
+    material = reader.item(gltf.materials, index, "material")
+    surface = read_material(material, index, reader.origin, gltf.textures or [], gltf.samplers or [])
+    parsed = material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
+    if parsed is None:
+        return ResolvedMaterial(surface)
+    extrusion, map_texture, chart_texture = parsed  # the parameters, and the maps' texture indices
+    surface = _without_fallback(surface, gltf.textures or [])
+    chart = None if chart_texture is None else _chart_map(reader, material, chart_texture)
+    return ResolvedMaterial(surface, extrusion, _extrusion_map(reader, material, extrusion, map_texture), chart)
+
+
+def _without_fallback(surface: SurfaceMaterial, textures: list[pygltflib.Texture]) -> SurfaceMaterial:
+    """An extruded material as extrutool draws it: without the fallback textures ``apply`` added
+    for viewers that know nothing of extrutool (the shape mask, with the MASK alpha mode it
+    brought, and the baked normal map); the march draws what they stand for."""
+    dropped: dict[str, object] = {}
+    for slot, ref in surface.textures().items():
+        texture = textures[ref.texture]
+        if is_fallback_texture(texture.name, texture.extras):
+            dropped[f"{slot}_texture"] = None
+            if slot == "base_color" and surface.alpha_mode == "MASK":
+                dropped["alpha_mode"] = "OPAQUE"
+    return replace(surface, **dropped) if dropped else surface
+
+
+def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: int) -> np.ndarray:
+    """The chart map's texels: 8-bit RGBA, chart numbers in R and G (docs/format.md)."""
+    pixels = reader.texture_pixels(texture_index)
+    if pixels.dtype != np.uint8 or pixels.shape[2] != 4:
+        raise InputError(f"material {material.name!r}: chart map must be an 8-bit RGBA image", reader.origin)
+    return pixels
+
+
+def _extrusion_map(
+    reader: GltfReader, material: pygltflib.Material, extrusion: ExtrusionMaterial, texture_index: int
+) -> np.ndarray:
+    """The extrusion map's texels (its tile, on an atlas), checked against the extras."""
+    p = reader.origin
+    pixels = reader.texture_pixels(texture_index)
+    if extrusion.map_region is not None:  # a tile of an atlas
+        x, y, w, h = extrusion.map_region
+        if x + w > pixels.shape[1] or y + h > pixels.shape[0]:
+            raise InputError(
+                f"material {material.name!r}: mapRegion {list(extrusion.map_region)} lies outside "
+                f"the {pixels.shape[1]}x{pixels.shape[0]} extrusion map",
+                p,
+            )
+        pixels = pixels[y : y + h, x : x + w]
+    if pixels.shape[2] != 4:
+        raise InputError(f"material {material.name!r}: extrusion map must be RGBA", p)
+    if (pixels.shape[1], pixels.shape[0]) != extrusion.map_size:
+        raise InputError(
+            f"material {material.name!r}: extrusion map is {pixels.shape[1]}x{pixels.shape[0]}, "
+            f"extras say {extrusion.map_size[0]}x{extrusion.map_size[1]}",
+            p,
+        )
+    return pixels
+
+
+def rgba_texels(pixels: np.ndarray) -> np.ndarray:
+    """Decoded texture pixels (H x W x 1 to 4) as H x W x 4: grey replicated to RGB, and an
+    opaque alpha (255, or 1.0 for float) where the image has none."""
+    channels = pixels.shape[2]
+    if channels == 4:
+        return pixels
+    opaque = np.full((*pixels.shape[:2], 1), 255 if pixels.dtype == np.uint8 else 1.0, pixels.dtype)
+    grey = pixels[..., :1]
+    rgb = pixels[..., :3] if channels == 3 else np.repeat(grey, 3, axis=2)
+    alpha = pixels[..., 1:2] if channels == 2 else opaque
+    return np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2))
+
+
+def _check_uv_sets(mesh: SurfaceMesh, surface: SurfaceMaterial, label: str, p: os.PathLike[str] | str) -> None:
+    """Every UV set the material's textures read is one the primitive has."""
+    for slot, ref in surface.textures().items():
+        if ref.tex_coord >= len(mesh.uv_sets):
+            raise InputError(
+                f"primitive {mesh.name}: {label} reads TEXCOORD_{ref.tex_coord} ({SLOT_FIELDS[slot]}), "
+                "which the primitive does not have",
+                p,
+            )
+
+
+def _decode_textures(reader: GltfReader, surface: SurfaceMaterial, label: str, textures: dict[int, np.ndarray]) -> None:
+    """Add the material's textures, decoded as RGBA, to ``textures`` (each decoded once)."""
+    for slot, ref in surface.textures().items():
+        if ref.texture in textures:
+            continue
+        try:
+            textures[ref.texture] = rgba_texels(reader.texture_pixels(ref.texture))
+        except InputError as error:  # name the texture: the reader's message names only the image
+            raise InputError(
+                f"{label}: {SLOT_FIELDS[slot]} texture {ref.texture}: {error.message}", reader.origin
+            ) from None
+
+
 def load_scene(path: str | os.PathLike[str]) -> Scene:
-    """Read a .glb or .gltf into world-space primitives, with extrusion materials resolved."""
+    """Read a .glb or .gltf into world-space primitives, with materials and extrusions resolved."""
     p = readable_file(path)
     gltf, blob = read_gltf_file(p)
     if not gltf.asset or not str(gltf.asset.version).startswith("2."):
@@ -68,45 +198,8 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
         raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
     reader = GltfReader(gltf, p, blob)
     primitives: list[Primitive] = []
-    materials: dict[int, tuple] = {}
-
-    def resolve_material(index: int | None) -> tuple:
-        if index not in materials:
-            if index is None:
-                materials[index] = (DEFAULT_BASE_COLOR, None, None, False)
-            else:
-                material = reader.item(gltf.materials, index, "material")
-                pbr = material.pbrMetallicRoughness
-                factor = pbr.baseColorFactor if pbr and pbr.baseColorFactor is not None else (1.0, 1.0, 1.0, 1.0)
-                checked = finite_numbers(factor, 4)
-                if checked is None or not ((checked >= 0) & (checked <= 1)).all():
-                    raise InputError(f"material {index}: baseColorFactor must be 4 numbers in [0, 1]", p)
-                color = tuple(float(c) for c in checked)
-                parsed = material_from_extras(material.extras, p, material.name or f"#{index}")
-                pixels = None
-                extrusion = None
-                if parsed is not None:
-                    extrusion, texture_index = parsed
-                    pixels = reader.texture_pixels(texture_index)
-                    if extrusion.map_region is not None:  # a tile of an atlas
-                        x, y, w, h = extrusion.map_region
-                        if x + w > pixels.shape[1] or y + h > pixels.shape[0]:
-                            raise InputError(
-                                f"material {material.name!r}: mapRegion {list(extrusion.map_region)} lies outside "
-                                f"the {pixels.shape[1]}x{pixels.shape[0]} extrusion map",
-                                p,
-                            )
-                        pixels = pixels[y : y + h, x : x + w]
-                    if pixels.shape[2] != 4:
-                        raise InputError(f"material {material.name!r}: extrusion map must be RGBA", p)
-                    if (pixels.shape[1], pixels.shape[0]) != extrusion.map_size:
-                        raise InputError(
-                            f"material {material.name!r}: extrusion map is {pixels.shape[1]}x{pixels.shape[0]}, "
-                            f"extras say {extrusion.map_size[0]}x{extrusion.map_size[1]}",
-                            p,
-                        )
-                materials[index] = (color, extrusion, pixels, bool(material.doubleSided))
-        return materials[index]
+    materials: dict[int | None, ResolvedMaterial] = {}
+    textures: dict[int, np.ndarray] = {}
 
     drawn = [reader.item(gltf.meshes, node.mesh, "mesh") for _, node, _ in scene_nodes(reader) if node.mesh is not None]
     check_triangle_budget(reader, [primitive for mesh in drawn for primitive in mesh.primitives])
@@ -125,9 +218,23 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
             for number, primitive in enumerate(mesh.primitives):
                 if primitive.mode not in TRIANGLE_MODES:
                     continue  # points and lines have no surface to extrude
-                color, extrusion, pixels, double_sided = resolve_material(primitive.material)
-                built = primitive_mesh(reader, primitive, extrusion, f"{mesh.name or node.mesh}/{number}")
-                primitives.append(Primitive(built.transformed(matrix), color, extrusion, pixels, double_sided))
+                if primitive.material not in materials:
+                    materials[primitive.material] = resolve_material(reader, primitive.material)
+                resolved = materials[primitive.material]
+                built = primitive_mesh(reader, primitive, resolved.extrusion, f"{mesh.name or node.mesh}/{number}")
+                if primitive.material is not None:
+                    label = material_label(gltf.materials[primitive.material], primitive.material)
+                    _check_uv_sets(built, resolved.surface, label, p)
+                    _decode_textures(reader, resolved.surface, label, textures)
+                primitives.append(
+                    Primitive(
+                        built.transformed(matrix),
+                        resolved.surface,
+                        resolved.extrusion,
+                        resolved.map_pixels,
+                        resolved.chart_pixels,
+                    )
+                )
     if not primitives:
         raise InputError("asset has no triangle meshes to render", p)
-    return Scene(tuple(primitives), cameras, camera_problems)
+    return Scene(tuple(primitives), cameras, camera_problems, textures)

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from extrutool.core.march import MAX_STEPS_LIMIT
+from extrutool.gltf.materials import ALPHA_MODES, MAX_UV_SETS, TEXTURE_SLOTS
 
 #: Debug views (``preview --debug``) and their shader codes.
 DEBUG_VIEWS = {"iterations": 1, "normals": 2, "depth": 3, "uv": 4}
@@ -40,6 +41,9 @@ TECHNIQUES = {"extrusion": 0, "relief": 1, "pom": 2, "cone": 3, "relaxed-cone": 
 WALL_NORMALS = ("bilinear", "texel")
 DEFAULT_WALL_NORMALS = "bilinear"
 
+#: Alpha modes' shader codes (OPAQUE compiles no alpha code at all).
+ALPHA_CODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
+
 #: Constants every program is compiled with (loop bounds).
 SHARED_DEFINES = {"MAX_STEPS_LIMIT": str(MAX_STEPS_LIMIT), "MAX_LIGHTS": str(MAX_LIGHTS)}
 
@@ -61,9 +65,43 @@ class RenderFeatures:
     technique: str = "extrusion"  # one of TECHNIQUES: the paper's march, or a height-field method
     lights: int = 1  # directional lights shaded (a loop bound the compiler unrolls; 0 in debug views)
     wall_normals: str = DEFAULT_WALL_NORMALS  # one of WALL_NORMALS: the gradient read again, or the march's texel's
+    floor: bool = False  # rays that meet no shape draw the floor at the extrusion depth (emboss, engrave)
+    charts: bool = False  # the march stops at its chart's edge (a chart map of an unwrapped atlas)
+    # The material: only what it uses is compiled in (its numbers are uniforms).
+    textures: tuple[str, ...] = ()  # texture slots read, in TEXTURE_SLOTS order
+    uv_sets: int = 0  # UV sets passed to the textures (1 + the highest texCoord they use)
+    vertex_colors: bool = False  # COLOR_0 multiplies the base colour
+    vertex_tangents: bool = False  # the normal map's frame from TANGENT, not from screen derivatives
+    alpha_mode: str = "OPAQUE"  # one of ALPHA_MODES
+    unlit: bool = False  # KHR_materials_unlit: the base colour as it is
 
     def canonical(self) -> RenderFeatures:
         """Drop flags that cannot matter, so equivalent requests share one program."""
+        unknown = set(self.textures) - set(TEXTURE_SLOTS)
+        if unknown:
+            raise ValueError(
+                f"unknown texture slot(s) {', '.join(sorted(unknown))}; choose from {', '.join(TEXTURE_SLOTS)}"
+            )
+        if self.alpha_mode not in ALPHA_MODES:
+            raise ValueError(f"unknown alpha mode {self.alpha_mode!r}; choose one of {', '.join(ALPHA_MODES)}")
+        if isinstance(self.uv_sets, bool) or not isinstance(self.uv_sets, int) or not 0 <= self.uv_sets <= MAX_UV_SETS:
+            raise ValueError(f"uv_sets must be an integer from 0 to {MAX_UV_SETS}, got {self.uv_sets!r}")
+        ordered = tuple(slot for slot in TEXTURE_SLOTS if slot in self.textures)
+        if ordered != self.textures:
+            return replace(self, textures=ordered).canonical()
+        if not self.textures and self.uv_sets:
+            return replace(self, uv_sets=0).canonical()
+        if self.vertex_tangents and "normal" not in self.textures:
+            return replace(self, vertex_tangents=False).canonical()
+        if self.debug_view is not None and (self.textures or self.vertex_colors or self.alpha_mode != "OPAQUE"):
+            # Debug views show geometry and the march, not the material.
+            return replace(
+                self, textures=(), uv_sets=0, vertex_colors=False, alpha_mode="OPAQUE", unlit=False
+            ).canonical()
+        if self.unlit and (self.lights or self.shadows or "normal" in self.textures or "occlusion" in self.textures):
+            # Unlit: no light reaches the shading, so nothing that only lighting reads is compiled.
+            kept = tuple(slot for slot in self.textures if slot not in ("normal", "occlusion", "metallic_roughness"))
+            return replace(self, lights=0, shadows=False, textures=kept, vertex_tangents=False).canonical()
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
         if (
@@ -95,13 +133,24 @@ class RenderFeatures:
                 non_square=False,
                 technique="extrusion",
                 wall_normals=DEFAULT_WALL_NORMALS,
+                floor=False,
+                charts=False,
             )
         key = self
         if key.technique != "extrusion":
             # The height-field methods draw the shape's plain outline and shadow nothing: outward
             # extrusion, its refinement, self-shadowing and per-copy limits are extrusion mapping's.
             # Their normals are read at the hit, as a normal map is.
-            key = replace(key, outward=False, refine=0, shadows=False, tiled=False, wall_normals=DEFAULT_WALL_NORMALS)
+            key = replace(
+                key,
+                outward=False,
+                refine=0,
+                shadows=False,
+                tiled=False,
+                wall_normals=DEFAULT_WALL_NORMALS,
+                floor=False,
+                charts=False,
+            )
         # A debug view draws no lighting, so a shadow march would be wasted work; the iterations
         # view counts the march alone, so refining its hits would change nothing it shows.
         if key.debug_view is not None:
@@ -211,6 +260,38 @@ DEFINES: tuple[Define, ...] = (
         lambda k: str(DEBUG_VIEWS[k.debug_view]) if k.debug_view is not None else None,
         _codes("DEBUG_VIEW_", DEBUG_VIEWS),
     ),
+    Define(
+        "FEATURE_FLOOR",
+        "rays that meet no shape draw the floor at the extrusion depth, and the domain's rim (emboss, engrave)",
+        lambda k: _flag(k.floor),
+    ),
+    Define(
+        "FEATURE_CHARTS",
+        "the march reads the chart map and stops at its chart's edge (unwrapped atlases)",
+        lambda k: _flag(k.charts),
+    ),
+    *(
+        Define(
+            f"FEATURE_{slot.upper()}_TEXTURE",
+            f"the material's {slot.replace('_', '-')} texture is read",
+            lambda k, slot=slot: _flag(slot in k.textures),
+        )
+        for slot in TEXTURE_SLOTS
+    ),
+    Define("UV_SETS", "UV sets passed to the material's textures (TEXCOORD_0 up)", lambda k: str(k.uv_sets)),
+    Define("FEATURE_VERTEX_COLORS", "COLOR_0 multiplies the base colour", lambda k: _flag(k.vertex_colors)),
+    Define(
+        "FEATURE_VERTEX_TANGENTS",
+        "the normal map's frame from the TANGENT attribute, not from screen derivatives",
+        lambda k: _flag(k.vertex_tangents),
+    ),
+    Define(
+        "FEATURE_ALPHA",
+        "the material's alpha mode (one of the ALPHA_* codes; opaque materials leave it undefined)",
+        lambda k: str(ALPHA_CODES[k.alpha_mode]) if k.alpha_mode != "OPAQUE" else None,
+        {"ALPHA_MASK": str(ALPHA_CODES["MASK"]), "ALPHA_BLEND": str(ALPHA_CODES["BLEND"])},
+    ),
+    Define("FEATURE_UNLIT", "KHR_materials_unlit: the base colour, no lighting", lambda k: _flag(k.unlit)),
     Define(
         "MARCH_COUNTS_STEPS",
         "the march counts its iterations (for the stats output or the iterations view)",

@@ -31,6 +31,13 @@ from extrutool.render.features import (
 
 DEFAULT_SIZE = (512, 512)
 
+#: The preview's lights (docs/rendering.md, "Shading: glTF materials"): the key lights share this
+#: irradiance, and a grey hemisphere (radiance straight up and straight down, linear; +Y is up)
+#: lights every point, so metals reflect something and shade never goes black.
+KEY_IRRADIANCE = 2.6
+SKY_RADIANCE = 0.35
+GROUND_RADIANCE = 0.10
+
 Vector = tuple[float, float, float]
 
 

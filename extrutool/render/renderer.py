@@ -17,14 +17,23 @@ import numpy as np
 from extrutool.baking.extrusion_map import DISTANCE_SLACK
 from extrutool.core.camera import Camera
 from extrutool.core.frames import split_at_mirror_seams, uv_derivatives
+from extrutool.gltf.constants import MIRRORED_REPEAT, REPEAT
 from extrutool.gltf.extras import ExtrusionMaterial
+from extrutool.gltf.materials import TEXTURE_SLOTS, SurfaceMaterial, TextureRef
 from extrutool.gltf.scene import Primitive, Scene
 from extrutool.render.context import RenderEnvironmentError, get_context, park_framebuffer
 from extrutool.render.features import MAX_LIGHTS, RenderFeatures
-from extrutool.render.options import RenderOptions
+from extrutool.render.options import GROUND_RADIANCE, KEY_IRRADIANCE, SKY_RADIANCE, RenderOptions
 from extrutool.render.programs import ProgramCache
 
-_VERTEX_FORMAT = ("3f 3f 2f 3f 3f", "in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv")
+#: Texture units: the extrusion map (nearest and bilinear), the relaxed cone map, the chart map,
+#: then the material's slots in TEXTURE_SLOTS order.
+_MAP_NEAREST_UNIT, _MAP_LINEAR_UNIT, _RELAXED_UNIT, _CHART_UNIT = 0, 1, 2, 3
+_SLOT_UNITS = {slot: 4 + number for number, slot in enumerate(TEXTURE_SLOTS)}
+#: Slots whose colours are sRGB-encoded (glTF): decoded by the texture unit, before filtering.
+_SRGB_SLOTS = frozenset({"base_color", "emissive"})
+_GL_SRGB8_ALPHA8 = 0x8C43
+_DEFAULT_FILTERS = (moderngl.LINEAR, moderngl.LINEAR_MIPMAP_LINEAR)  # glTF's "auto": magnification, minification
 
 
 @dataclass(frozen=True)
@@ -57,7 +66,19 @@ def features_for(primitive: Primitive, options: RenderOptions | None = None, *, 
             wall_normals=options.wall_normals,
         )
     )
-    frame = replace(frame, double_sided=primitive.double_sided)
+    surface = primitive.material
+    mesh = primitive.mesh
+    textures = tuple(surface.textures())
+    frame = replace(
+        frame,
+        double_sided=surface.double_sided,
+        textures=textures,
+        uv_sets=surface.uv_sets_used(),
+        vertex_colors=mesh.colors is not None,
+        vertex_tangents=mesh.tangents is not None and "normal" in textures,
+        alpha_mode=surface.alpha_mode,
+        unlit=surface.unlit,
+    )
     material = primitive.extrusion
     if material is None:
         return frame.canonical()
@@ -69,6 +90,8 @@ def features_for(primitive: Primitive, options: RenderOptions | None = None, *, 
         depth_write=others,
         outward=material.outward > 0,
         non_square=width != height,
+        floor=material.floor,
+        charts=primitive.chart_pixels is not None,
     ).canonical()
 
 
@@ -91,15 +114,29 @@ def program_cache(ctx: moderngl.Context) -> ProgramCache:
     return cache
 
 
-def _vertex_data(primitive: Primitive) -> tuple[bytes, bytes]:
-    """The vertex and index buffers' bytes, with vertices split at mirror seams so that each
-    side's frames are its own (``frames.split_at_mirror_seams``)."""
+def _vertex_data(primitive: Primitive) -> tuple[bytes, tuple[str, ...], bytes]:
+    """The interleaved vertex buffer's bytes and its format (moderngl's: the format string, then
+    the attribute names), and the index buffer's bytes. Vertices are split at mirror seams so
+    that each side's frames are its own (``frames.split_at_mirror_seams``). Every attribute the
+    mesh has is in the buffer; a program reads those its feature key compiles in."""
     mesh = primitive.mesh
     source, indices = split_at_mirror_seams(mesh.uvs, mesh.indices)
     positions, uvs = mesh.positions[source], mesh.uvs[source]
     dpdu, dpdv = uv_derivatives(positions, uvs, indices)
-    vertices = np.hstack([positions, mesh.normals[source], uvs, dpdu, dpdv]).astype(np.float32)
-    return vertices.tobytes(), np.ascontiguousarray(indices, np.uint32).tobytes()
+    columns = [positions, mesh.normals[source], uvs, dpdu, dpdv]
+    names = ["in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv"]
+    for number, uv_set in enumerate(mesh.uv_sets):
+        columns.append(uv_set[source])
+        names.append(f"in_uv{number}")
+    if mesh.colors is not None:
+        columns.append(mesh.colors[source])
+        names.append("in_color")
+    if mesh.tangents is not None:
+        columns.append(mesh.tangents[source])
+        names.append("in_tangent")
+    vertices = np.hstack(columns).astype(np.float32)
+    layout = " ".join(f"{column.shape[1]}f" for column in columns)
+    return vertices.tobytes(), (layout, *names), np.ascontiguousarray(indices, np.uint32).tobytes()
 
 
 def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
@@ -111,20 +148,24 @@ def _map_texture(ctx: moderngl.Context, pixels: np.ndarray) -> moderngl.Texture:
 
 @dataclass
 class _Uploaded:
-    """One primitive's GPU resources; vertex arrays are made per program as frames need them."""
+    """One primitive's GPU resources; vertex arrays are made per program as frames need them.
+    The material's textures are the renderer's (primitives share them); its samplers are its own."""
 
     primitive: Primitive
     writes_depth: bool
     vbo: moderngl.Buffer
+    vertex_format: tuple[str, ...]
     ibo: moderngl.Buffer
     samplers: tuple[moderngl.Sampler, moderngl.Sampler] | None
     texture: moderngl.Texture | None
+    chart: tuple[moderngl.Texture, moderngl.Sampler] | None = None
+    slots: dict[str, moderngl.Sampler] = field(default_factory=dict)  # slot -> its sampler of a shared texture
     vertex_arrays: dict[moderngl.Program, moderngl.VertexArray] = field(default_factory=dict)
     relaxed: tuple[moderngl.Texture, moderngl.Sampler] | None = None  # made when relaxed cones are asked for
 
     def release(self) -> None:
         resources = (*self.vertex_arrays.values(), self.vbo, self.ibo, *(self.samplers or ()), self.texture)
-        for resource in (*resources, *(self.relaxed or ())):
+        for resource in (*resources, *(self.relaxed or ()), *(self.chart or ()), *self.slots.values()):
             if resource is not None:
                 resource.release()
 
@@ -138,6 +179,7 @@ class SceneRenderer:
         self._programs = program_cache(self.ctx)
         self._uploaded: list[_Uploaded] = []
         self._targets: dict[tuple[int, int, bool], tuple[moderngl.Framebuffer, list]] = {}
+        self._textures: dict[tuple[int, bool], moderngl.Texture] = {}  # (glTF texture, sRGB) -> texture
         self._released = False
         try:
             for primitive in scene.primitives:
@@ -162,22 +204,76 @@ class SceneRenderer:
                 attachment.release()
         for uploaded in self._uploaded:
             uploaded.release()
+        for texture in self._textures.values():
+            texture.release()
         self._targets.clear()
         self._uploaded.clear()
+        self._textures.clear()
 
     def _upload(self, primitive: Primitive) -> _Uploaded:
         ctx = self.ctx
-        vertices, indices = _vertex_data(primitive)
+        vertices, vertex_format, indices = _vertex_data(primitive)
         vbo = ctx.buffer(vertices)
         ibo = ctx.buffer(indices)
         try:
-            return self._upload_map(primitive, vbo, ibo)
+            uploaded = self._upload_map(primitive, vbo, vertex_format, ibo)
         except BaseException:
             vbo.release()
             ibo.release()
             raise
+        try:
+            if primitive.chart_pixels is not None:
+                uploaded.chart = self._chart_map(primitive.chart_pixels)
+            for slot, ref in primitive.material.textures().items():
+                uploaded.slots[slot] = self._slot_sampler(ref, slot in _SRGB_SLOTS)
+        except BaseException:
+            uploaded.release()
+            raise
+        return uploaded
 
-    def _upload_map(self, primitive: Primitive, vbo: moderngl.Buffer, ibo: moderngl.Buffer) -> _Uploaded:
+    def _chart_map(self, pixels: np.ndarray) -> tuple[moderngl.Texture, moderngl.Sampler]:
+        height, width = pixels.shape[:2]
+        texture = self.ctx.texture((width, height), 4, np.ascontiguousarray(pixels, np.uint8).tobytes())
+        sampler = self.ctx.sampler(
+            texture=texture, filter=(moderngl.NEAREST, moderngl.NEAREST), repeat_x=False, repeat_y=False
+        )
+        return texture, sampler
+
+    def _material_texture(self, index: int, srgb: bool) -> moderngl.Texture:
+        """The scene's texture ``index`` on the GPU, sRGB-decoding or not, with its mipmaps
+        (made once, shared by every slot and primitive that reads it)."""
+        key = (index, srgb)
+        if key not in self._textures:
+            pixels = self.scene.textures[index]
+            height, width = pixels.shape[:2]
+            if pixels.dtype == np.uint8:
+                data = np.ascontiguousarray(pixels).tobytes()
+                texture = self.ctx.texture((width, height), 4, data, internal_format=_GL_SRGB8_ALPHA8 if srgb else None)
+            else:  # 16-bit images, as floats: decoded here (there is no sRGB float format)
+                values = np.asarray(pixels, np.float32)
+                if srgb:
+                    values = values.copy()
+                    values[..., :3] = _srgb_decode(values[..., :3])
+                texture = self.ctx.texture((width, height), 4, np.ascontiguousarray(values).tobytes(), dtype="f4")
+            texture.build_mipmaps()
+            self._textures[key] = texture
+        return self._textures[key]
+
+    def _slot_sampler(self, ref: TextureRef, srgb: bool) -> moderngl.Sampler:
+        """A sampler for one slot's reference: its filters and wrap modes (MIRRORED_REPEAT axes
+        are clamped here and folded by the shader)."""
+        texture = self._material_texture(ref.texture, srgb)
+        magnification, minification = (
+            code if code is not None else default for code, default in zip(ref.filters, _DEFAULT_FILTERS, strict=True)
+        )
+        repeat_x, repeat_y = (wrap == REPEAT for wrap in ref.wrap)
+        return self.ctx.sampler(
+            texture=texture, filter=(minification, magnification), repeat_x=repeat_x, repeat_y=repeat_y
+        )
+
+    def _upload_map(
+        self, primitive: Primitive, vbo: moderngl.Buffer, vertex_format: tuple[str, ...], ibo: moderngl.Buffer
+    ) -> _Uploaded:
         ctx = self.ctx
         texture = samplers = None
         if primitive.extrusion is not None:
@@ -192,7 +288,9 @@ class SceneRenderer:
                 texture=texture, filter=(moderngl.LINEAR, moderngl.LINEAR), repeat_x=repeats, repeat_y=repeats
             )
             samplers = (nearest, linear)
-        return _Uploaded(primitive, meets_other_surfaces(self.scene, primitive), vbo, ibo, samplers, texture)
+        return _Uploaded(
+            primitive, meets_other_surfaces(self.scene, primitive), vbo, vertex_format, ibo, samplers, texture
+        )
 
     def _relaxed_cones(self, primitive: Primitive) -> tuple[moderngl.Texture, moderngl.Sampler]:
         """The relaxed cone map of a primitive's shape (baked once, on first use)."""
@@ -238,21 +336,31 @@ class SceneRenderer:
             ctx.enable(moderngl.DEPTH_TEST)
             # Programs and vertex arrays first (compiling is not drawing); uniforms go just
             # before each draw, since primitives with one feature key share a program.
-            draws = [self._draw_for(uploaded, options) for uploaded in self._uploaded]
+            order = _draw_order(self._uploaded, camera.eye)
+            draws = {id(uploaded): self._draw_for(uploaded, options) for uploaded in order}
+            blended = False
             ctx.finish()
             started = time.perf_counter()
-            for uploaded, (program, vertex_array) in zip(self._uploaded, draws, strict=True):
+            for uploaded in order:
+                program, vertex_array = draws[id(uploaded)]
                 self._set_uniforms(program, uploaded.primitive, options, view_projection, camera, lights)
-                if uploaded.samplers is not None:
-                    uploaded.samplers[0].use(location=0)
-                    uploaded.samplers[1].use(location=1)
-                if uploaded.relaxed is not None and "u_relaxed_cones" in program:
-                    uploaded.relaxed[1].use(location=2)
-                    program["u_relaxed_cones"].value = 2
+                self._bind_textures(program, uploaded)
                 if uploaded.primitive.double_sided:
                     ctx.disable(moderngl.CULL_FACE)
                 else:
                     ctx.enable(moderngl.CULL_FACE)
+                if uploaded.primitive.material.alpha_mode == "BLEND" and not blended:
+                    # Blended surfaces come last, far to near, over everything opaque, and leave
+                    # the depth buffer as the opaque ones made it.
+                    blended = True
+                    ctx.enable(moderngl.BLEND)
+                    ctx.blend_func = (
+                        moderngl.SRC_ALPHA,
+                        moderngl.ONE_MINUS_SRC_ALPHA,
+                        moderngl.ONE,
+                        moderngl.ONE_MINUS_SRC_ALPHA,
+                    )
+                    framebuffer.depth_mask = False
                 vertex_array.render(moderngl.TRIANGLES)
             ctx.finish()
             frame_ms = (time.perf_counter() - started) * 1000.0
@@ -262,9 +370,12 @@ class SceneRenderer:
             if error != "GL_NO_ERROR":
                 raise RenderEnvironmentError(f"the OpenGL driver reported {error} while rendering")
         finally:
+            framebuffer.depth_mask = True
             park_framebuffer()
-            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+            ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
         image = np.ascontiguousarray(np.frombuffer(pixels, np.uint8).reshape(height, width, 4)[::-1])  # bottom up
+        if blended:
+            image = _unpremultiplied(image)
         if stats is None:
             return Frame(image, frame_ms)
         figures = np.ascontiguousarray(np.frombuffer(stats, np.float32).reshape(height, width, 4)[::-1])
@@ -279,12 +390,29 @@ class SceneRenderer:
         if program not in uploaded.vertex_arrays:
             uploaded.vertex_arrays[program] = self.ctx.vertex_array(
                 program,
-                [(uploaded.vbo, *_VERTEX_FORMAT)],
+                [(uploaded.vbo, *uploaded.vertex_format)],
                 index_buffer=uploaded.ibo,
                 index_element_size=4,
                 skip_errors=True,
             )
         return program, uploaded.vertex_arrays[program]
+
+    @staticmethod
+    def _bind_textures(program: moderngl.Program, uploaded: _Uploaded) -> None:
+        if uploaded.samplers is not None:
+            uploaded.samplers[0].use(location=_MAP_NEAREST_UNIT)
+            uploaded.samplers[1].use(location=_MAP_LINEAR_UNIT)
+        if uploaded.relaxed is not None and "u_relaxed_cones" in program:
+            uploaded.relaxed[1].use(location=_RELAXED_UNIT)
+            program["u_relaxed_cones"].value = _RELAXED_UNIT
+        if uploaded.chart is not None and "u_chart_map" in program:
+            uploaded.chart[1].use(location=_CHART_UNIT)
+            program["u_chart_map"].value = _CHART_UNIT
+        for slot, sampler in uploaded.slots.items():
+            name = f"u_{slot}_texture"
+            if name in program:  # compiled away in debug views and unlit materials
+                sampler.use(location=_SLOT_UNITS[slot])
+                program[name].value = _SLOT_UNITS[slot]
 
     def _program(self, features: RenderFeatures) -> moderngl.Program:
         """The program a primitive with ``features`` is drawn with."""
@@ -307,7 +435,10 @@ class SceneRenderer:
             padded = np.zeros((MAX_LIGHTS, 3), np.float32)
             padded[: len(lights)] = lights
             uniform.write(padded[: uniform.array_length].tobytes())
-        _set(program, "u_base_color", tuple(map(float, primitive.base_color)))
+        _set(program, "u_light_irradiance", KEY_IRRADIANCE / max(len(lights), 1))
+        _set(program, "u_sky", SKY_RADIANCE)
+        _set(program, "u_ground", GROUND_RADIANCE)
+        _set_material(program, primitive.material)
         material = primitive.extrusion
         if material is not None:
             height, width = primitive.map_pixels.shape[:2]
@@ -323,6 +454,56 @@ class SceneRenderer:
             levels = 255.0 if primitive.map_pixels.dtype == np.uint8 else 0.0
             _set(program, "u_level_bias", 0.5 * float(material.max_distance) / levels if levels else 0.0)
             _set(program, "u_tiles", tuple(map(float, material.tiles)))
+            _set(program, "u_extrusion_uv_set", int(material.tex_coord))
+            if primitive.chart_pixels is not None:
+                chart_height, chart_width = primitive.chart_pixels.shape[:2]
+                _set(program, "u_chart_size", (float(chart_width), float(chart_height)))
+
+
+def _set_material(program: moderngl.Program, material: SurfaceMaterial) -> None:
+    """The material's numbers, and each texture slot's UV set, transform and mirrored axes."""
+    _set(program, "u_base_color", tuple(map(float, material.base_color)))
+    _set(program, "u_metallic", float(material.metallic))
+    _set(program, "u_roughness", float(material.roughness))
+    _set(program, "u_emissive", tuple(float(c) * float(material.emissive_strength) for c in material.emissive))
+    _set(program, "u_normal_scale", float(material.normal_scale))
+    _set(program, "u_occlusion_strength", float(material.occlusion_strength))
+    _set(program, "u_alpha_cutoff", float(material.alpha_cutoff))
+    for slot, ref in material.textures().items():
+        prefix = f"u_{slot}_slot"
+        transform = tuple(map(float, ref.transform))
+        _set(program, f"{prefix}.row0", transform[:3])
+        _set(program, f"{prefix}.row1", transform[3:])
+        _set(program, f"{prefix}.uv_set", int(ref.tex_coord))
+        _set(program, f"{prefix}.mirror", tuple(wrap == MIRRORED_REPEAT for wrap in ref.wrap))
+
+
+def _draw_order(uploaded: list[_Uploaded], eye: np.ndarray) -> list[_Uploaded]:
+    """Opaque and masked primitives in scene order, then blended ones far to near (by the
+    distance from the eye to their bounds' centres)."""
+    solid = [u for u in uploaded if u.primitive.material.alpha_mode != "BLEND"]
+    blended = [u for u in uploaded if u.primitive.material.alpha_mode == "BLEND"]
+    eye = np.asarray(eye, np.float64)
+
+    def distance(item: _Uploaded) -> float:
+        return -float(np.linalg.norm(item.primitive.mesh.bounds.mean(axis=0) - eye))
+
+    return solid + sorted(blended, key=distance)
+
+
+def _unpremultiplied(image: np.ndarray) -> np.ndarray:
+    """Straight colour from blended pixels: over the empty background, blending leaves colour
+    times alpha; a PNG holds colour and alpha apart."""
+    alpha = image[..., 3:4].astype(np.float64)
+    partial = (alpha > 0) & (alpha < 255)
+    scaled = np.clip(np.rint(image[..., :3] * 255.0 / np.maximum(alpha, 1.0)), 0, 255)
+    straight = np.where(partial, scaled, image[..., :3])
+    return np.concatenate([straight.astype(np.uint8), image[..., 3:]], axis=-1)
+
+
+def _srgb_decode(values: np.ndarray) -> np.ndarray:
+    """The exact sRGB curve, encoded [0, 1] to linear."""
+    return np.where(values <= 0.04045, values / 12.92, ((values + 0.055) / 1.055) ** 2.4).astype(np.float32)
 
 
 def edges_repeat(material: ExtrusionMaterial) -> bool:

@@ -14,11 +14,14 @@ in vec3 v_map_dz;
 in float v_has_frame;
 
 uniform vec3 u_eye;
-uniform vec2 u_tiles;
 
 layout(location = 0) out vec4 frag_color;
 
-#include "lighting.glsl"
+#include "brdf.glsl"
+uniform vec4 u_base_color;
+uniform float u_metallic;
+uniform float u_roughness;
+uniform vec3 u_emissive;
 #include "extrusion_march.glsl"
 
 void main() {
@@ -39,5 +42,11 @@ void main() {
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
         }
     }
-    frag_color = vec4(shade_lambert(lambert_of(normal, 0)), 1.0);
+    // One light and the factors alone: what surface.frag shades a texture-less material with.
+    float visible[MAX_LIGHTS];
+    for (int i = 0; i < MAX_LIGHTS; ++i) {
+        visible[i] = 1.0;
+    }
+    Surface surface = Surface(u_base_color.rgb, 1.0, u_metallic, u_roughness, 1.0, u_emissive);
+    frag_color = vec4(srgb_encode(shade(surface, normal, normalize(u_eye - v_world), visible)), 1.0);
 }

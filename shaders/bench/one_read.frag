@@ -10,14 +10,20 @@
 #error one_read.frag bounds the inward march and the height-field methods only
 #endif
 
+in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
 
-uniform vec2 u_tiles;
+
+uniform vec3 u_eye;
 
 layout(location = 0) out vec4 frag_color;
 
-#include "lighting.glsl"
+#include "brdf.glsl"
+uniform vec4 u_base_color;
+uniform float u_metallic;
+uniform float u_roughness;
+uniform vec3 u_emissive;
 #include "extrusion_march.glsl"
 
 void main() {
@@ -27,5 +33,11 @@ void main() {
     if (map_at(v_uv * u_tiles, sample_limit).a < 0.5) {
         discard;
     }
-    frag_color = vec4(shade_lambert(lambert_of(normalize(v_normal), 0)), 1.0);
+    // One light and the factors alone: what surface.frag shades a texture-less material with.
+    float visible[MAX_LIGHTS];
+    for (int i = 0; i < MAX_LIGHTS; ++i) {
+        visible[i] = 1.0;
+    }
+    Surface surface = Surface(u_base_color.rgb, 1.0, u_metallic, u_roughness, 1.0, u_emissive);
+    frag_color = vec4(srgb_encode(shade(surface, normalize(v_normal), normalize(u_eye - v_world), visible)), 1.0);
 }
