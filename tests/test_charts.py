@@ -293,16 +293,20 @@ def test_hundreds_of_charts_use_the_green_channel():
 
 @pytest.mark.parametrize("gap", [0.3, 0.04])  # apart, and near enough that the reach joins them
 def test_distance_channel_matches_brute_force(gap):
+    # Two charts side by side, a third below both (so near that it borders them in the map), and
+    # random triangles further down.
     rng = np.random.default_rng(3)
-    pieces = [quad(0.05, 0.05, 0.45, 0.3), quad(0.45 + gap, 0.05, 0.95, 0.3)]
+    pieces = [quad(0.05, 0.05, 0.45, 0.3), quad(0.45 + gap, 0.05, 0.95, 0.3), quad(0.05, 0.34, 0.95, 0.5)]
     for k in range(6):
-        centre = np.array([0.1 + 0.15 * k, 0.65])
+        centre = np.array([0.1 + 0.15 * k, 0.7])
         pieces.append((centre + rng.uniform(-0.06, 0.06, (3, 2)), np.array([[0, 1, 2]])))
     uvs, indices = layout(*pieces)
     rgba = chart_map(uvs, indices, 48)
     labels = chart_labels(rgba)
-    if gap < 0.1:
-        assert ((labels[:, :-1] == 1) & (labels[:, 1:] == 2)).any()  # they touch in the map
+    beside = set(zip(labels[:, :-1].ravel(), labels[:, 1:].ravel(), strict=True))
+    below = set(zip(labels[:-1, :].ravel(), labels[1:, :].ravel(), strict=True))
+    assert (1, 3) in below and (2, 3) in below
+    assert ((1, 2) in beside) == (gap < 0.1)
     np.testing.assert_array_equal(rgba[..., 2], stored_distance(brute_force_distance(labels)))
 
 

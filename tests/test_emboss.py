@@ -169,3 +169,70 @@ def test_without_a_floor_the_surface_has_holes(gl, tmp_path):
     drawn = extrutool.preview(bare, size=IMAGE_SIZE, camera=camera)[..., 3] > 0
     inside = coverage(quad.positions[quad.indices].reshape(-1, 3), camera, IMAGE_SIZE)
     assert np.count_nonzero(inside & ~drawn) > 0.3 * inside.sum()
+
+
+def _bars(width: int, height: int) -> np.ndarray:
+    mask = np.zeros((height, width), bool)
+    mask[height // 5 : 4 * height // 5, width // 6 : width // 3] = True
+    mask[height // 3 : height // 2, width // 2 : 5 * width // 6] = True
+    return mask
+
+
+def _floor_case(name: str, folder):
+    """(asset path, camera, footprint triangles) of one configuration a floor must work with."""
+    quad = builtin.quad(QUAD_WIDTH, QUAD_HEIGHT)
+    mask = _bars(96, 96)
+    options: dict = {"depth": DEPTH, "floor": True}
+    meshes = [quad]
+    emap = extrutool.bake(mask)
+    if name == "tiled":
+        options["tiles"] = (3.0, 2.0)
+    elif name == "periodic":
+        emap, options["tiles"] = extrutool.bake(mask, tileable=True), (2.0, 2.0)
+    elif name == "non-square":
+        emap = extrutool.bake(_bars(128, 48))
+    elif name == "outward":
+        options["outward"] = 3.0
+    elif name == "double-sided":
+        options["double_sided"] = True
+    elif name == "atlas-tile":  # the quad's material, named by a first apply, takes a tile
+        named = folder / "named.glb"
+        extrutool.save_asset(extrutool.apply(quad, emap, depth=DEPTH), named)
+        meshes = [quad]
+        emap = extrutool.pack_atlas({"bars": emap, "other": extrutool.bake(_bars(64, 64)[::-1])})
+        options["materials"] = {"extrusion": "bars"}
+    elif name == "depth-write":  # a panel crossing the volume: the hit's depth decides what shows
+        panel = builtin.quad(0.6, 0.3)
+        place = np.eye(4)
+        place[:3, :3] = np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0]])  # upright, across the quad
+        place[:3, 3] = (0.2, 0.0, 0.0)
+        meshes = [quad, panel.transformed(place)]
+    path = folder / f"{name}.glb"
+    asset = extrutool.apply(named if name == "atlas-tile" else meshes, emap, **options)
+    extrutool.save_asset(asset, path)
+    theta = 180.0 - 40.0 if name == "double-sided" else 40.0
+    t, p = math.radians(theta), math.radians(35.0)
+    eye = 3.0 * np.array([math.sin(t) * math.cos(p), math.sin(t) * math.sin(p), math.cos(t)])
+    camera = Camera(tuple(eye), (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), fov_deg=42.0, near=0.5, far=10.0)
+    footprint = np.concatenate([mesh.positions[mesh.indices].reshape(-1, 3) for mesh in meshes])
+    return path, camera, footprint
+
+
+FLOOR_CASES = ["tiled", "periodic", "non-square", "outward", "double-sided", "atlas-tile", "depth-write"]
+
+
+@pytest.mark.parametrize("name", FLOOR_CASES)
+def test_a_floor_leaves_no_holes_in_any_configuration(gl, tmp_path, name):
+    """Tiling, periodic and non-square maps, outward extrusion, double-sided materials seen from
+    behind, atlas tiles and depth writes: with a floor every pixel of the surface is drawn, and
+    the floor shows where no shape stands."""
+    path, camera, footprint = _floor_case(name, tmp_path)
+    stats = extrutool.preview_stats(path, size=(200, 200), camera=camera)
+    drawn = stats.image[..., 3] > 0
+    inside = coverage(footprint, camera, (200, 200))
+    assert inside.sum() > 4000
+    assert np.array_equal(drawn, inside), f"{np.count_nonzero(inside & ~drawn)} holes"
+    floor = drawn & (stats.hit_depth > 0.999)
+    assert floor.sum() > 0.2 * drawn.sum(), "the floor must show around the shapes"
+    lit = stats.image[..., :3][drawn].astype(int)
+    assert lit.max() > 40, "the floor must be shaded, not black"

@@ -29,7 +29,7 @@ FEATURE_MARKERS = {
     ),
     "refine": (replace(MARCH, outward=True, refine=4), "for (int k = 0; k < FEATURE_REFINE; ++k) {"),
     "non_square": (replace(MARCH, non_square=True), "#define TEXELS_PER_UNIT u_map_size\n"),
-    "double_sided": (replace(MARCH, double_sided=True), "normal = gl_FrontFacing ? normal : -normal;"),
+    "double_sided": (replace(MARCH, double_sided=True), "back = !gl_FrontFacing;"),
     "depth_write": (
         replace(MARCH, depth_write=True),
         "gl_FragDepth = clamp(",
@@ -38,6 +38,18 @@ FEATURE_MARKERS = {
     "debug_view": (replace(MARCH, debug_view="iterations"), "frag_color = vec4(heat("),
     "technique": (replace(MARCH, technique="relief"), "MarchHit hit = heightfield_march("),
     "wall_normals": (replace(MARCH, wall_normals="texel"), "hit.gradient = texel.rg;"),
+    "floor": (replace(MARCH, floor=True), "hit.on_floor = true;"),
+    "charts": (replace(MARCH, charts=True), "ChartTexel here = chart_at("),
+    # The material's: a material without textures, vertex colours or alpha compiles none of it.
+    "textures": (replace(MARCH, textures=("base_color",), uv_sets=1), "vec4 base = read_slot(u_base_color_texture"),
+    "uv_sets": (replace(MARCH, textures=("emissive",), uv_sets=2), "in vec2 v_uv1;"),
+    "vertex_colors": (replace(MARCH, vertex_colors=True), "surface.base *= v_color.rgb;"),
+    "vertex_tangents": (
+        replace(MARCH, textures=("normal",), uv_sets=1, vertex_tangents=True),
+        "vec3 tangent = v_tangent.xyz",
+    ),
+    "alpha_mode": (replace(MARCH, alpha_mode="MASK"), "if (surface.alpha < u_alpha_cutoff) {"),
+    "unlit": (replace(MARCH, unlit=True), "frag_color = vec4(srgb_encode(surface.base), surface.alpha);"),
 }
 
 
@@ -64,7 +76,7 @@ def test_a_features_code_is_compiled_only_when_its_key_asks(flag):
     assert not _has(_compiled(MARCH), marker), f"{flag}: its code is compiled into the bare march"
     for other, (other_features, _) in FEATURE_MARKERS.items():
         asked = getattr(other_features.canonical(), flag)
-        if not asked or asked in ("extrusion", "bilinear"):  # keys that do not ask for it
+        if not asked or asked in ("extrusion", "bilinear", "OPAQUE"):  # keys that do not ask for it
             assert not _has(_compiled(other_features), marker), f"{flag}: compiled in when only {other} was asked"
 
 

@@ -22,12 +22,14 @@ How it is made:
    two, is an overlap; a texel several charts claim is left to the reach.
 3. Reach (:data:`EDGE_REACH_TEXELS`): every empty texel within 1.5 texels of a chart takes its
    nearest labelled texel's number, so reads at a chart's very edge (interpolated UVs a hair
-   outside a triangle) still find it. xatlas pads charts by 4 texels at its resolution, so the
-   reach never closes the gap between two charts of an atlas baked at that resolution.
+   outside a triangle) still find it. Touches and reach take up to two texels of the padding on
+   each side (xatlas pads by 4 at its resolution); where two charts do meet, they border each
+   other, and the distances stay exact.
 4. Distances (:func:`_distance_to_other_labels`): exact Euclidean distances between texel
    centres, floored. Floored, the stored value is never more than the true one, which the march's
    step bound (the stored distance less the half diagonal and the point's offset from its texel's
-   centre, as for the extrusion map's own B) relies on.
+   centre, as for the extrusion map's own B) relies on. Two Euclidean transforms of the whole
+   map (the background's and the charts') are about half the cost.
 
 A UV set that is not an atlas gives ``None`` (:func:`chart_map_with_reason` says why): fewer than
 two charts, more than 65535 (the 16 bits of R and G), UVs outside [0, 1] beyond
@@ -50,11 +52,12 @@ MAX_DISTANCE = 255  # B's cap, in texels
 UV_TOLERANCE = 1e-3
 
 #: The share of centre-covered texels that may lie in two triangles at once before the UVs count
-#: as overlapping. xatlas leaves none, and the top-left rule claims a centre on a shared edge
-#: once; what remains is packers that let borders bleed into each other by a hair (a column of
-#: centres along a seam, 0.1% of a 1024 map's texels for a seam as long as the map) and float
-#: noise. Islands really stacked on one another (mirrored halves, repeated parts, a cube's six
-#: faces on one square) share tens of percent.
+#: as overlapping. The top-left rule claims a centre on a shared edge once, so what remains is
+#: real: xatlas's slight folds (0.005% of the texels of a thousand-chart atlas of a noisy
+#: sphere), packers that let borders bleed into each other by a hair (a column of centres along
+#: a seam: 0.1% of a 1024 map's texels for a seam as long as the map). Islands really stacked on
+#: one another (mirrored halves, repeated parts, a cube's six faces on one square) share tens of
+#: percent.
 OVERLAP_TOLERANCE = 0.005
 
 #: Empty texels this near a chart (in texels, centre to centre) join it: its 8-neighbourhood.
@@ -213,21 +216,24 @@ def _rasterize(corners: np.ndarray, labels: np.ndarray, size: int) -> tuple[np.n
     on_map = (row >= 0) & (row < size)
     triangle, row = triangle[on_map], row[on_map]
 
-    start = corners[triangle]  # pairs x 3 x 2, each edge from corner k to corner k + 1
-    end = np.roll(start, -1, axis=1)
-    x0, y0, dx, dy = start[..., 0], start[..., 1], end[..., 0] - start[..., 0], end[..., 1] - start[..., 1]
+    # Edges as 3 x pairs arrays, edge k from corner k to corner k + 1 (reductions over the
+    # three edges run along the first axis, many times faster than along a last axis of 3).
+    corner_x, corner_y = corners[:, :, 0].T, corners[:, :, 1].T
+    x0, y0 = corner_x[:, triangle], corner_y[:, triangle]
+    x1, y1 = np.roll(corner_x, -1, axis=0)[:, triangle], np.roll(corner_y, -1, axis=0)[:, triangle]
+    dx, dy = x1 - x0, y1 - y0
     level = dy == 0
     safe_dy = np.where(level, 1.0, dy)
 
     # The strip row <= y <= row + 1: each edge's clipped part, and its x extent.
-    lo_y, hi_y = row[:, None], row[:, None] + 1.0
+    lo_y, hi_y = row, row + 1.0
     s_a, s_b = (lo_y - y0) / safe_dy, (hi_y - y0) / safe_dy
     s_lo = np.where(level, 0.0, np.maximum(np.minimum(s_a, s_b), 0.0))
     s_hi = np.where(level, 1.0, np.minimum(np.maximum(s_a, s_b), 1.0))
     crosses = np.where(level, (y0 >= lo_y) & (y0 <= hi_y), s_lo <= s_hi)
     x_lo, x_hi = x0 + s_lo * dx, x0 + s_hi * dx
-    strip_min = np.where(crosses, np.minimum(x_lo, x_hi), np.inf).min(axis=1)
-    strip_max = np.where(crosses, np.maximum(x_lo, x_hi), -np.inf).max(axis=1)
+    strip_min = np.where(crosses, np.minimum(x_lo, x_hi), np.inf).min(axis=0)
+    strip_max = np.where(crosses, np.maximum(x_lo, x_hi), -np.inf).max(axis=0)
     touch_first = np.floor(strip_min)
     touch_last = np.maximum(np.ceil(strip_max) - 1, touch_first)
 
@@ -236,16 +242,16 @@ def _rasterize(corners: np.ndarray, labels: np.ndarray, size: int) -> tuple[np.n
     # inside when it is on or right of the left crossing and left of the right one. Each edge is
     # evaluated from its upper end (smaller y), so the two triangles sharing it compute the same
     # crossing bit for bit, and a centre on it goes to exactly one of them.
-    centre_y = row[:, None] + 0.5
-    swap = end[..., 1] < y0
-    top_x, top_y = np.where(swap, end[..., 0], x0), np.where(swap, end[..., 1], y0)
-    bottom_x, bottom_y = np.where(swap, x0, end[..., 0]), np.where(swap, y0, end[..., 1])
+    centre_y = row + 0.5
+    swap = y1 < y0
+    top_x, top_y = np.where(swap, x1, x0), np.where(swap, y1, y0)
+    bottom_x, bottom_y = np.where(swap, x0, x1), np.where(swap, y0, y1)
     meets = (top_y <= centre_y) & (centre_y < bottom_y)
     with np.errstate(invalid="ignore", divide="ignore"):  # level edges never meet the line
         crossing = top_x + (centre_y - top_y) * ((bottom_x - top_x) / (bottom_y - top_y))
-    cut_min = np.where(meets, crossing, np.inf).min(axis=1)
-    cut_max = np.where(meets, crossing, -np.inf).max(axis=1)
-    has_centres = ~flat[triangle] & (meets.sum(axis=1) == 2)
+    cut_min = np.where(meets, crossing, np.inf).min(axis=0)
+    cut_max = np.where(meets, crossing, -np.inf).max(axis=0)
+    has_centres = ~flat[triangle] & (meets.sum(axis=0) == 2)
     centre_first = np.ceil(np.where(has_centres, cut_min, 0.0) - 0.5)
     centre_last = np.ceil(np.where(has_centres, cut_max, 0.0) - 0.5) - 1
     has_centres &= centre_first <= centre_last
@@ -313,10 +319,11 @@ def _distance_to_other_labels(labels: np.ndarray) -> np.ndarray:
     One Euclidean transform per *colour* rather than per label: labels that never touch (no
     texel of one beside, in the 4-neighbourhood, a texel of the other) can share a transform.
     That is exact: the nearest texel s of another label than t's has a 4-neighbour of t's label
-    (the neighbour one step from s towards t is nearer t, so it has t's label), so s is in no
-    label that does not touch t's and is outside t's colour. Charts padded apart touch only the
-    background, so an atlas needs two transforms (background, and all charts), each cropped to
-    its colour's bounding box plus a ring of texels, which lie outside the colour.
+    (the neighbour one step from s towards t is nearer t, so it has t's label), so s's label
+    touches t's and has another colour: the nearest texel of another colour is s. Charts padded
+    apart touch only the background, so an atlas needs two transforms (background, and all
+    charts), each cropped to its colour's bounding box plus a ring of texels, which lie outside
+    the colour.
     """
     size_y, size_x = labels.shape
     colours = _colours(labels)
@@ -327,12 +334,13 @@ def _distance_to_other_labels(labels: np.ndarray) -> np.ndarray:
         if not members.any():
             continue
         rows, cols = np.flatnonzero(members.any(axis=1)), np.flatnonzero(members.any(axis=0))
-        r0, r1 = max(rows[0] - 1, 0), min(rows[-1] + 2, size_y)
-        c0, c1 = max(cols[0] - 1, 0), min(cols[-1] + 2, size_x)
-        crop = members[r0:r1, c0:c1]
-        if crop.all():
-            continue  # nothing else within the image: the cap stands
-        result[r0:r1, c0:c1][crop] = _floored_distance(crop)[crop]
+        window = (
+            slice(max(rows[0] - 1, 0), min(rows[-1] + 2, size_y)),
+            slice(max(cols[0] - 1, 0), min(cols[-1] + 2, size_x)),
+        )
+        mask = members[window]
+        if not mask.all():  # else nothing else lies in the image: the cap stands
+            result[window][mask] = _floored_distance(mask)[mask]
     return result
 
 

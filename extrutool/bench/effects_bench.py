@@ -8,7 +8,14 @@ Frames are timed round-robin (the order shuffled each round, so drift in the mac
 spreads over every variant) and summarised by their median; the ratios to the
 no-effect program are the figures to read. Effects that must not change the picture (tiling
 logic on a 1 x 1 map, non-square scaling of a square map, double-sided seen from the front,
-depth writes on a lone plane, statistics) are checked to give the same image, pixel for pixel.
+depth writes on a lone plane, statistics, a chart map with one chart) are checked to give the
+same image, pixel for pixel.
+
+The material and extrusion features of the feature key (texture slots, vertex colours and
+tangents, alpha modes, unlit, the floor, chart maps) are timed on the same plane with its
+primitive changed in memory (:func:`variant_scenes`: ``dataclasses.replace`` on the loaded
+scene, procedural textures from numpy), so they run in the same round-robin against the same
+no-effect frame.
 """
 
 from __future__ import annotations
@@ -20,31 +27,39 @@ import random
 import statistics
 import sys
 import tempfile
+import textwrap
 import time
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from extrutool.baking.bake import bake
+from extrutool.baking.charts import CHART_MAP_SIZE, MAX_DISTANCE
 from extrutool.bench import scenes
 from extrutool.bench.variants import BARE_MARCH, SURFACE, VariantRenderer
 from extrutool.core.camera import Camera
 from extrutool.core.fileio import write_bytes_atomic
 from extrutool.demo import builtin
 from extrutool.extrude.apply import apply, save_asset
+from extrutool.gltf.materials import TextureRef
 from extrutool.gltf.scene import Scene, load_scene
 from extrutool.render.context import renderer_name
 from extrutool.render.features import DEFAULT_REFINE_STEPS, RenderFeatures
 from extrutool.render.options import RenderOptions, default_light
-from extrutool.render.renderer import Frame
+from extrutool.render.renderer import Frame, features_for
 
 MAP_SIZE = 512
 STEPS = 30  # the paper's budget
 DEPTH = 0.08
 OUTWARD_TEXELS = 2.0
 TARGET_NO_EFFECT_RATIO = 1.05  # a scene that enables no effect, against the bare march
+TEXTURE_SIZE = 512  # the material rows' textures, RGBA8
+EMISSIVE_FACTOR = (0.25, 0.22, 0.18)  # times the emissive texture: a glow that shows, not one that saturates
+#: The material rows' textures, by the glTF texture index their TextureRefs name (Scene.textures).
+BASE_COLOR, BASE_COLOR_ALPHA, METALLIC_ROUGHNESS, NORMAL, OCCLUSION, EMISSIVE = range(6)
 
 
 @dataclass(frozen=True)
@@ -56,12 +71,68 @@ class Variant:
     adjust: Callable[[RenderFeatures], RenderFeatures] | None = None
     settings: Callable[[RenderOptions], RenderOptions] | None = None
     fragment: str = SURFACE
-    outward: bool = False  # drawn on the asset with outward extrusion
+    scene: str = "plain"  # which of variant_scenes() it is drawn on
     same_image: bool = False  # must give the no-effect image exactly
 
 
 def _force(**flags: bool) -> Callable[[RenderFeatures], RenderFeatures]:
     return lambda features: replace(features, **flags)
+
+
+#: The material and extrusion features, each on a scene of its own (:func:`variant_scenes`).
+MATERIAL_VARIANTS = (
+    Variant(
+        "base colour texture",
+        f"a {TEXTURE_SIZE}² sRGB base colour texture, mipmapped, read at the hit (FEATURE_BASE_COLOR_TEXTURE)",
+        scene="base colour",
+    ),
+    Variant(
+        "all five textures",
+        "base colour, metallic-roughness, normal (frame from screen derivatives), occlusion, emissive",
+        scene="all textures",
+    ),
+    Variant(
+        "normal map, no TANGENT",
+        "a normal texture, its frame from screen derivatives of position and UV",
+        scene="normal",
+    ),
+    Variant(
+        "normal map, TANGENT",
+        "a normal texture, its frame from the mesh's TANGENT (FEATURE_VERTEX_TANGENTS)",
+        scene="normal, tangents",
+    ),
+    Variant(
+        "vertex colours",
+        "COLOR_0, all 1.0, times the base colour (FEATURE_VERTEX_COLORS)",
+        # Not same_image: times one, but the interpolated 1.0 and the multiply's rounding move
+        # a pixel or so by a level (one at 1024x768 on the text map, on llvmpipe).
+        scene="vertex colours",
+    ),
+    Variant(
+        "alpha MASK",
+        "the base colour texture with alpha, half its squares under the 0.5 cutoff: discarded there",
+        scene="mask",
+    ),
+    Variant(
+        "alpha BLEND",
+        "the same texture's alpha blended over the background (half its squares 25% opaque)",
+        scene="blend",
+    ),
+    Variant("unlit", "KHR_materials_unlit: the base colour as it is, no light (FEATURE_UNLIT)", scene="unlit"),
+    Variant("floor", "rays that meet no shape draw the floor (FEATURE_FLOOR): every pixel drawn", scene="floor"),
+    Variant(
+        "floor + shadows",
+        "the floor, with a shadow march from every floor and wall pixel",
+        settings=lambda s: replace(s, shadows=True),
+        scene="floor",
+    ),
+    Variant(
+        "charts",
+        f"a {CHART_MAP_SIZE}² chart map with one chart over the UV square, read at each step (FEATURE_CHARTS)",
+        scene="charts",
+        same_image=True,
+    ),
+)
 
 
 def variants(lights: tuple[tuple[float, float, float], ...]) -> list[Variant]:
@@ -121,19 +192,20 @@ def variants(lights: tuple[tuple[float, float, float], ...]) -> list[Variant]:
             f"outward {OUTWARD_TEXELS:g}, refine 0",
             "outward extrusion (level set), no bisection",
             settings=lambda s: replace(s, refine_steps=0),
-            outward=True,
+            scene="outward",
         ),
         Variant(
             f"outward {OUTWARD_TEXELS:g}, refine {DEFAULT_REFINE_STEPS}",
             "outward extrusion, default bisection",
-            outward=True,
+            scene="outward",
         ),
         Variant(
             f"outward {OUTWARD_TEXELS:g}, refine 8",
             "outward extrusion, 8 bisection steps",
             settings=lambda s: replace(s, refine_steps=8),
-            outward=True,
+            scene="outward",
         ),
+        *MATERIAL_VARIANTS,
     ]
 
 
@@ -150,6 +222,100 @@ class Timing:
     ratio_to_no_effect: float  # median over rounds of this frame's time / the no-effect frame's, same round
     ratio_low: float  # 25th and 75th percentiles of those paired ratios
     ratio_high: float
+
+
+def material_textures(size: int = TEXTURE_SIZE) -> dict[int, np.ndarray]:
+    """Procedural RGBA8 textures for the material rows, by texture index: smooth colour and a
+    checkerboard of squares (an eighth of the texture each), so minification, the mipmaps and
+    alpha all have something to do. Row 0 is v = 0, as glTF images are."""
+    v, u = (np.mgrid[0:size, 0:size] + 0.5) / size
+    squares = (np.floor(8 * u) + np.floor(8 * v)) % 2 == 0
+    wave = 2 * np.pi * 8
+
+    def rgba(*channels: np.ndarray) -> np.ndarray:
+        return np.clip(np.rint(np.stack(channels, axis=-1) * 255), 0, 255).astype(np.uint8)
+
+    ones = np.ones_like(u)
+    red = 0.55 + 0.4 * np.sin(2 * np.pi * 3 * u)
+    green = 0.55 + 0.4 * np.sin(2 * np.pi * 2 * v)
+    blue = 0.5 + 0.3 * squares
+    # Bumps h = 0.6 sin(wave u) sin(wave v) / wave, slopes up to 0.6. A glTF normal map's +Y
+    # points up the image, towards -v, so n = normalize(-dh/du, +dh/dv, 1).
+    dh_du = 0.6 * np.cos(wave * u) * np.sin(wave * v)
+    dh_dv = 0.6 * np.sin(wave * u) * np.cos(wave * v)
+    normal = np.stack([-dh_du, dh_dv, ones], axis=-1)
+    normal /= np.linalg.norm(normal, axis=-1, keepdims=True)
+    return {
+        BASE_COLOR: rgba(red, green, blue, ones),
+        BASE_COLOR_ALPHA: rgba(red, green, blue, np.where(squares, 1.0, 0.25)),
+        METALLIC_ROUGHNESS: rgba(ones, 0.25 + 0.7 * v, squares.astype(float), ones),  # G roughness, B metal
+        NORMAL: rgba(*(0.5 + 0.5 * np.moveaxis(normal, -1, 0)), ones),
+        OCCLUSION: rgba(0.6 + 0.4 * np.sin(np.pi * u) * np.sin(np.pi * v), ones, ones, ones),  # R occlusion
+        EMISSIVE: rgba(squares * u, squares * v, squares * 0.5, ones),
+    }
+
+
+def one_chart_map(size: int = CHART_MAP_SIZE) -> np.ndarray:
+    """A chart map (docs/rendering.md, "Floors, engraving and charts") with one chart over the
+    whole UV square: R + 256 G = 1 (chart 0) everywhere, B at its cap (no other chart anywhere
+    near), A 255. Every step of the march reads it and none is shortened by it, since the
+    extrusion map's own distances stop well short of its cap."""
+    pixels = np.zeros((size, size, 4), np.uint8)
+    pixels[..., 0] = 1
+    pixels[..., 2] = MAX_DISTANCE
+    pixels[..., 3] = 255
+    return pixels
+
+
+def variant_scenes(plain: Scene, grown: Scene) -> dict[str, Scene]:
+    """Every scene a :class:`Variant` names, by name: the plain and the outward assets as
+    loaded, and the plain one with its primitive's material, mesh, extrusion or chart map
+    changed in memory (no glTF is written for them)."""
+    (primitive,) = plain.primitives
+    plain_key = features_for(primitive)
+    if plain_key != RenderFeatures(extrusion=True).canonical():
+        # E.g. apply()'s fallback textures for other viewers (a MASK base colour and a normal
+        # map), which the loader leaves out: kept, the no-effect frame would read them, and the
+        # bare march, which shades with the factors alone, would draw another image.
+        raise RuntimeError(f"bench effects: the plain scene's primitive enables more than the march: {plain_key}")
+    textures = material_textures()
+    surface, mesh, extrusion = primitive.material, primitive.mesh, primitive.extrusion
+
+    def changed(**fields: object) -> Scene:
+        return replace(plain, primitives=(replace(primitive, **fields),), textures=textures)
+
+    textured = replace(surface, base_color_texture=TextureRef(BASE_COLOR))
+    alpha = replace(surface, base_color_texture=TextureRef(BASE_COLOR_ALPHA), alpha_cutoff=0.5)
+    normal_mapped = replace(surface, normal_texture=TextureRef(NORMAL))
+    # Factors of 1 where a texture multiplies them, so the texture's values are what shades.
+    all_five = replace(
+        textured,
+        metallic=1.0,
+        roughness=1.0,
+        emissive=EMISSIVE_FACTOR,
+        metallic_roughness_texture=TextureRef(METALLIC_ROUGHNESS),
+        normal_texture=TextureRef(NORMAL),
+        occlusion_texture=TextureRef(OCCLUSION),
+        emissive_texture=TextureRef(EMISSIVE),
+    )
+    without_tangents = replace(mesh, tangents=None)
+    tangents = mesh.tangents
+    if tangents is None:  # apply() writes TANGENT; a plane's is +u, right-handed, wherever it is missing
+        tangents = np.tile(np.array([1.0, 0.0, 0.0, 1.0], np.float32), (len(mesh.positions), 1))
+    return {
+        "plain": plain,
+        "outward": grown,
+        "base colour": changed(material=textured),
+        "all textures": changed(material=all_five, mesh=without_tangents),
+        "normal": changed(material=normal_mapped, mesh=without_tangents),
+        "normal, tangents": changed(material=normal_mapped, mesh=replace(mesh, tangents=tangents)),
+        "vertex colours": changed(mesh=replace(mesh, colors=np.ones((len(mesh.positions), 4), np.float32))),
+        "mask": changed(material=replace(alpha, alpha_mode="MASK")),
+        "blend": changed(material=replace(alpha, alpha_mode="BLEND")),
+        "unlit": changed(material=replace(surface, unlit=True)),
+        "floor": changed(extrusion=replace(extrusion, floor=True)),
+        "charts": changed(chart_pixels=one_chart_map()),
+    }
 
 
 def _scene(shape: str, outward: float, folder: Path) -> Scene:
@@ -169,24 +335,27 @@ def time_scene(shape: str, screen: tuple[int, int], rounds: int, log: Callable[[
     camera = _camera(screen)
     base = RenderOptions(size=screen, camera=camera, light=default_light(camera), refine_steps=DEFAULT_REFINE_STEPS)
     chosen = variants(base.light)
-    with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
-        plain, grown = _scene(shape, 0.0, Path(scratch)), _scene(shape, OUTWARD_TEXELS, Path(scratch))
-        with VariantRenderer(plain) as plain_renderer, VariantRenderer(grown) as grown_renderer:
+    with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch, ExitStack() as stack:
+        every_scene = variant_scenes(_scene(shape, 0.0, Path(scratch)), _scene(shape, OUTWARD_TEXELS, Path(scratch)))
+        # One renderer per scene, each uploaded once, before any frame is timed.
+        renderers = {
+            name: stack.enter_context(VariantRenderer(every_scene[name]))
+            for name in dict.fromkeys(variant.scene for variant in chosen)
+        }
 
-            def draw(variant: Variant) -> Frame:
-                renderer = grown_renderer if variant.outward else plain_renderer
-                settings = variant.settings(base) if variant.settings else base
-                return renderer.render_variant(settings, adjust=variant.adjust, fragment=variant.fragment)
+        def draw(variant: Variant) -> Frame:
+            settings = variant.settings(base) if variant.settings else base
+            return renderers[variant.scene].render_variant(settings, adjust=variant.adjust, fragment=variant.fragment)
 
-            first = {variant.name: draw(variant) for variant in chosen}  # compiles every program
-            reference = first["no effect"].image
-            samples: dict[str, list[float]] = {variant.name: [] for variant in chosen}
-            order = random.Random(20061213)
-            for number in range(rounds):
-                for variant in order.sample(chosen, len(chosen)):
-                    samples[variant.name].append(draw(variant).frame_ms)
-                if number % max(rounds // 4, 1) == 0:
-                    log(f"bench effects: {shape} {screen[0]}x{screen[1]}: round {number + 1} of {rounds}")
+        first = {variant.name: draw(variant) for variant in chosen}  # compiles every program
+        reference = first["no effect"].image
+        samples: dict[str, list[float]] = {variant.name: [] for variant in chosen}
+        order = random.Random(20061213)
+        for number in range(rounds):
+            for variant in order.sample(chosen, len(chosen)):
+                samples[variant.name].append(draw(variant).frame_ms)
+            if number % max(rounds // 4, 1) == 0:
+                log(f"bench effects: {shape} {screen[0]}x{screen[1]}: round {number + 1} of {rounds}")
     timings = []
     for variant in chosen:
         times = samples[variant.name]
@@ -287,8 +456,48 @@ def _report(rows: list[Timing], iterations: dict[str, float], screen, rounds: in
         "each costs when a scene does use it. On llvmpipe (the CPU rasteriser) frame times move by several",
         "per cent from run to run; compare ratios within one run, and expect a GPU to rank costs differently.",
         "",
+        *_material_reading(by, shapes),
+        "",
     ]
     return "\n".join(lines)
+
+
+def _material_reading(by: dict[tuple[str, str], Timing], shapes: list[str]) -> list[str]:
+    """What the material and extrusion rows mean, with the coverage they change (wrapped as the
+    report's other paragraphs are)."""
+    names = [variant.name for variant in MATERIAL_VARIANTS if (shapes[0], variant.name) in by]
+    if not names:
+        return []
+
+    def share(variant: str) -> str:
+        return ", ".join(
+            f"{shape} {by[shape, variant].covered / by[shape, 'no effect'].covered:.2f}x" for shape in shapes
+        )
+
+    same = [name for name in names if by[shapes[0], name].same_image is not None]
+    drawn = "; ".join(
+        f"{name} draws {share(name)} the no-effect frame's pixels" for name in ("alpha MASK", "floor") if name in names
+    )
+    text = (
+        f"The rows from {names[0]} on draw the same plane with its material (to unlit), its extrusion "
+        "(floor) or its chart map changed in memory, timed in the same rounds against the same no-effect "
+        "frame: each is what a material that uses the feature costs. A material that does not use it "
+        "compiles none of it, so the no-effect frame is unchanged by it. The alpha rows read the base "
+        "colour texture too: their cost over that row is the alpha mode's. Some change how many pixels "
+        f"are drawn, which is part of what they cost: {drawn} (with a floor every pixel of the plane is "
+        "drawn; without one the misses are discarded, after their march). "
+        + (
+            "Of these rows only "
+            + ", ".join(same)
+            + " must give the no-effect image exactly, and is checked for it (a chart map with one chart, "
+            "at its distance cap, stops no ray and shortens no step: the extrusion map's distances stay far "
+            "below it); the others change the picture by design, except vertex colours of 1.0, which multiply "
+            "by one but may move a pixel by a level where the interpolated 1.0 rounds."
+            if same
+            else ""
+        )
+    )
+    return textwrap.wrap(text, width=100, break_on_hyphens=False)
 
 
 def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: Callable[[str], None] = print) -> Path:

@@ -28,7 +28,8 @@ READABLE_VERSIONS = (SCHEMA_VERSION, ATLAS_SCHEMA_VERSION, FLOOR_SCHEMA_VERSION)
 #: atlas of non-overlapping charts, "on" every one (an error where it is not an atlas), "off" none.
 CHART_MODES = ("auto", "on", "off")
 DEFAULT_CHARTS = "auto"
-#: Base colour (linear RGBA) of an extrusion material, and of primitives without a material.
+#: Base colour (linear RGBA) of the material ``apply`` makes for surfaces without one (a mid grey:
+#: linear 0.5 is sRGB 188).
 DEFAULT_BASE_COLOR = (0.5, 0.5, 0.5, 1.0)
 #: Roughness of a new extrusion material (a dielectric, metallic 0): matte, with a soft sheen.
 DEFAULT_ROUGHNESS = 0.8
