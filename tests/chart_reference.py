@@ -263,27 +263,25 @@ def _intersect(corners: np.ndarray, eye: np.ndarray, directions: np.ndarray) -> 
     found = np.full(count, -1, np.int64)
     weights = np.zeros((count, 3))
     for ray in numba.prange(count):
-        d = directions[ray]
+        dx, dy, dz = directions[ray, 0], directions[ray, 1], directions[ray, 2]
         nearest = np.inf
         for t in range(corners.shape[0]):
-            a, b, c = corners[t, 0], corners[t, 1], corners[t, 2]
-            e1, e2 = b - a, c - a
-            facing = (e1[1] * e2[2] - e1[2] * e2[1]) * d[0] + (e1[2] * e2[0] - e1[0] * e2[2]) * d[1]
-            facing += (e1[0] * e2[1] - e1[1] * e2[0]) * d[2]
-            if facing >= 0.0:
+            ax, ay, az = corners[t, 0, 0], corners[t, 0, 1], corners[t, 0, 2]
+            e1x, e1y, e1z = corners[t, 1, 0] - ax, corners[t, 1, 1] - ay, corners[t, 1, 2] - az
+            e2x, e2y, e2z = corners[t, 2, 0] - ax, corners[t, 2, 1] - ay, corners[t, 2, 2] - az
+            hx, hy, hz = dy * e2z - dz * e2y, dz * e2x - dx * e2z, dx * e2y - dy * e2x  # d x e2
+            det = e1x * hx + e1y * hy + e1z * hz  # = -(e1 x e2) . d: positive when the face faces the eye
+            if det <= 0.0:
                 continue  # back-facing or edge-on: culled, as the preview culls single-sided faces
-            h = np.cross(d, e2)
-            det = np.dot(e1, h)
-            f = 1.0 / det
-            s = eye - a
-            u = f * np.dot(s, h)
+            sx, sy, sz = eye[0] - ax, eye[1] - ay, eye[2] - az
+            u = (sx * hx + sy * hy + sz * hz) / det
             if u < 0.0 or u > 1.0:
                 continue
-            q = np.cross(s, e1)
-            v = f * np.dot(d, q)
+            qx, qy, qz = sy * e1z - sz * e1y, sz * e1x - sx * e1z, sx * e1y - sy * e1x  # s x e1
+            v = (dx * qx + dy * qy + dz * qz) / det
             if v < 0.0 or u + v > 1.0:
                 continue
-            along = f * np.dot(e2, q)
+            along = (e2x * qx + e2y * qy + e2z * qz) / det
             if 0.0 < along < nearest:
                 nearest = along
                 found[ray] = t
@@ -371,7 +369,13 @@ def _march(
     for i in numba.prange(count):
         rx, ry, rz = rays[i, 0], rays[i, 1], rays[i, 2]
         if rz <= 0.0:
-            continue  # along or away from the surface: never enters the volume
+            # Along or away from the surface (a smooth normal turned from the eye near a
+            # silhouette): the ray meets the shape's top where it enters on a shape texel, else it
+            # never enters the volume; with a floor, every pixel of the surface is drawn.
+            tx = min(int((origins[i, 0] - np.floor(origins[i, 0])) * width), width - 1)
+            ty = min(int((origins[i, 1] - np.floor(origins[i, 1])) * height), height - 1)
+            kind[i], depth[i] = (TOP, 0.0) if shape[ty, tx] else (FLOOR, 1.0)
+            continue
         s_floor = 1.0 / rz
         s_box = np.inf  # where the ray leaves its UV square
         for axis, r in ((0, rx), (1, ry)):

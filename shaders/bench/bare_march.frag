@@ -26,6 +26,12 @@ uniform vec3 u_emissive;
 
 void main() {
     vec3 normal = normalize(v_normal);
+    // Every light visible, set first as surface.frag sets it: set after the march's branch, the
+    // same image took 3-8% longer on llvmpipe (1024x768, four paired runs, 2026-12).
+    float visible[MAX_LIGHTS];
+    for (int i = 0; i < MAX_LIGHTS; ++i) {
+        visible[i] = 1.0;
+    }
     // The march needs a frame: without this guard degenerate UVs give NaN (the one check kept).
     if (v_has_frame > 0.5) {
         vec2 domain_lo = floor(v_uv) * u_tiles;
@@ -43,10 +49,6 @@ void main() {
         }
     }
     // One light and the factors alone: what surface.frag shades a texture-less material with.
-    float visible[MAX_LIGHTS];
-    for (int i = 0; i < MAX_LIGHTS; ++i) {
-        visible[i] = 1.0;
-    }
     Surface surface = Surface(u_base_color.rgb, 1.0, u_metallic, u_roughness, 1.0, u_emissive);
     frag_color = vec4(srgb_encode(shade(surface, normal, normalize(u_eye - v_world), visible)), 1.0);
 }
