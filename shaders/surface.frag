@@ -27,6 +27,7 @@ uniform vec3 u_eye;
 layout(depth_greater) out float gl_FragDepth;
 #endif
 uniform mat4 u_view_projection;
+const float BEYOND_FAR_PLANE = 0.99999994;  // the largest float below 1: still in front of the cleared depth
 #endif
 
 layout(location = 0) out vec4 frag_color;
@@ -133,7 +134,10 @@ void main() {
         float along = ray.z > 0.0 ? hit.p.z / ray.z : 0.0;
         vec3 world_hit = v_world + along * eye_to_fragment;
         vec4 clip = u_view_projection * vec4(world_hit, 1.0);
-        gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, gl_FragCoord.z, 1.0);
+        // Never in front of the polygon; a hit past the far plane (a ray marched far along a
+        // UV layout that is not an atlas) is drawn at the far plane, not dropped by the depth test
+        // against the cleared buffer (1.0).
+        gl_FragDepth = max(min(0.5 * clip.z / clip.w + 0.5, BEYOND_FAR_PLANE), gl_FragCoord.z);
 #endif
         if (!hit.top && !hit.on_floor) {
             // The stored gradient is a unit vector in texel space: as a covector in map space

@@ -394,7 +394,9 @@ def _march(
                 break
             px, py = origins[i, 0] + s * rx, origins[i, 1] + s * ry
             if own[i] >= 0:
-                last = _chart_triangle(px / tiles[0], py / tiles[1], own[i], last, chart_of, uv_corners, cell_start, cell_triangles, margin)
+                last = _chart_triangle(
+                    px / tiles[0], py / tiles[1], own[i], last, chart_of, uv_corners, cell_start, cell_triangles, margin
+                )
                 if last < 0:
                     kind[i], depth[i] = RIM, s * rz
                     break

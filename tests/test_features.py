@@ -32,7 +32,7 @@ FEATURE_MARKERS = {
     "double_sided": (replace(MARCH, double_sided=True), "back = !gl_FrontFacing;"),
     "depth_write": (
         replace(MARCH, depth_write=True),
-        "gl_FragDepth = clamp(",
+        "gl_FragDepth = max(min(",
     ),
     "stats": (replace(MARCH, stats=True), "frag_stats = vec4("),
     "debug_view": (replace(MARCH, debug_view="iterations"), "frag_color = vec4(heat("),
