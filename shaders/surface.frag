@@ -50,15 +50,35 @@ layout(location = 1) out vec4 frag_stats;
 #endif
 
 #ifdef FEATURE_SHADOWS
+// How far a shadow ray from a wall is taken along before the march starts: until it is this many
+// texels out from the wall (along the wall's normal), or at most SHADOW_SKIP_MAX_TEXELS of travel
+// across the map. The march's shape is the nearest-sampled staircase of texels: from right at a
+// slanted wall, a ray to the light meets the next step of the same wall a fraction of a texel on
+// (lit walls drawn in stripes, one per step). The same ray, started a little further on, still
+// meets every other wall in its way.
+const float SHADOW_CLEAR_TEXELS = 1.0;
+const float SHADOW_SKIP_MAX_TEXELS = 2.0;
+
 // Self-shadowing: from just outside a wall hit (or just above the floor), the same march towards
 // each light; a ray that meets the shape (or, with a floor, the rim) before leaving through the
 // top (z = 0) is blocked. Top faces are never shadowed: nothing lies above them.
-void shadow_visibility(vec3 normal, MarchHit hit, mat3 world_to_map, vec2 domain_lo, inout int shadow_steps,
-                       inout float visible[MAX_LIGHTS]) {
+// wall_gradient: the wall's outward normal in texels (a unit vector; zero for the floor, whose
+// rays start just above it).
+void shadow_visibility(vec3 normal, vec3 start, vec2 wall_gradient, mat3 world_to_map, vec2 domain_lo,
+                       inout int shadow_steps, inout float visible[MAX_LIGHTS]) {
     for (int i = 0; i < LIGHT_COUNT; ++i) {
         vec3 to_light = world_to_map * u_light_directions[i];
         if (dot(normal, u_light_directions[i]) > 0.0 && to_light.z < 0.0) {
-            MarchHit blocker = march(hit.outside, to_light, domain_lo, domain_lo + u_tiles, false);
+            vec2 across = to_light.xy * TEXELS_PER_UNIT;  // texels per unit of the ray parameter
+            float away = dot(across, wall_gradient);
+            float skip = dot(wall_gradient, wall_gradient) > 0.0
+                ? min(SHADOW_CLEAR_TEXELS / max(away, 1e-6), SHADOW_SKIP_MAX_TEXELS / max(length(across), 1e-20))
+                : 0.0;
+            if (skip >= start.z / -to_light.z) {
+                visible[i] = 1.0;  // out through the top before clear of its own wall's steps
+                continue;
+            }
+            MarchHit blocker = march(start + skip * to_light, to_light, domain_lo, domain_lo + u_tiles, false);
             shadow_steps += blocker.steps;
             visible[i] = blocker.found ? 0.0 : 1.0;  // behind another wall
         } else {
@@ -127,6 +147,9 @@ void main() {
         }
         steps = hit.steps;
         hit_depth = hit.p.z;
+#ifdef FEATURE_SHADOWS
+        vec2 shadow_gradient = vec2(0.0);  // the wall's normal in texels; none on the floor
+#endif
         hit_uv = hit.p.xy / u_tiles;
 #ifdef FEATURE_DEPTH_WRITE
         // The hit lies on the view ray, s times P - eye from P, where s is its z (depth from the
@@ -157,11 +180,14 @@ void main() {
             vec3 wall = g.x * u_map_size.x * v_map_dx + g.y * u_map_size.y * v_map_dy;
             normal = length(wall) > 0.0 ? normalize(wall) : normal;
             mapped = false;
+#ifdef FEATURE_SHADOWS
+            shadow_gradient = g;
+#endif
         }
 #ifdef FEATURE_SHADOWS
         if (!hit.top) {
-            shadow_visibility(normal, hit, transpose(mat3(v_map_dx, v_map_dy, map_dz)), domain_lo, shadow_steps,
-                              visible);
+            shadow_visibility(normal, hit.outside, shadow_gradient, transpose(mat3(v_map_dx, v_map_dy, map_dz)),
+                              domain_lo, shadow_steps, visible);
         }
 #endif
     }

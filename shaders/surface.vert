@@ -17,8 +17,6 @@
 in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
-in vec3 in_dpdu;   // world units per unit of u (not normalised: it carries the UV scale)
-in vec3 in_dpdv;   // world units per unit of v
 
 uniform mat4 u_view_projection;
 
@@ -53,6 +51,9 @@ out vec4 v_tangent;
 #endif
 
 #ifdef FEATURE_EXTRUSION
+in vec3 in_dpdu;   // world units per unit of u (not normalised: it carries the UV scale)
+in vec3 in_dpdv;   // world units per unit of v
+
 uniform float u_depth;  // extrusion depth in scene units
 uniform vec2 u_tiles;   // map repetitions over the unit UV square
 

@@ -993,3 +993,29 @@ def test_magnified_texels_skip_no_corner(gl, tmp_path):
         assert hit.sum() > 10000
         assert np.count_nonzero(hit & ~shown) <= 5  # 77 see-through pixels before the fix
         assert np.count_nonzero(shown & ~hit) <= 10
+
+
+def test_a_convex_shape_casts_no_shadow_on_its_own_lit_walls(gl, tmp_path):
+    """A lone slanted bar is convex: nothing can shadow a wall of it that faces the light. The
+    march's shape is a staircase of texels, though, and a shadow ray from right at a slanted wall
+    met the next step of it, striping lit walls (one stripe per texel step); shadow rays start
+    clear of their own wall's steps."""
+    size = 256
+    y, x = np.mgrid[0:size, 0:size] + 0.5
+    angle = math.radians(27.0)
+    along = (x - size / 2) * math.cos(angle) + (y - size / 2) * math.sin(angle)
+    across = -(x - size / 2) * math.sin(angle) + (y - size / 2) * math.cos(angle)
+    emap = extrutool.bake(((np.abs(along) < 90) & (np.abs(across) < 14)).astype(float))
+    path = tmp_path / "bar.glb"
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=0.08), path)
+    camera = _camera(50.0, 250.0, 1.6)
+    light = (0.35, -0.75, 0.55)
+    lit = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
+    shadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light, shadows=True).astype(int)
+    normals = extrutool.preview(path, size=SIZE, camera=camera, debug="normals").astype(float)[..., :3] / 127.5 - 1.0
+    depth = extrutool.preview(path, size=SIZE, camera=camera, debug="depth")[..., 0]
+    facing = normals @ (np.asarray(light) / np.linalg.norm(light)) > 0.2
+    walls = (lit[..., 3] > 0) & (depth > 0) & facing
+    assert walls.sum() > 500, "the view must show the walls that face the light"
+    darkened = (lit[..., 0] - shadowed[..., 0] > 2) & walls
+    assert darkened.sum() <= 0.005 * walls.sum(), f"{darkened.sum()} of {walls.sum()} lit wall pixels shadowed"

@@ -64,8 +64,17 @@ class Scene:
     textures: Mapping[int, np.ndarray] = field(default_factory=dict, compare=False)
 
     @property
+    def surface_bounds(self) -> np.ndarray:
+        """Bounds of the surfaces themselves: what a camera frames. Extrusions go into the
+        surface and are seen through it, so they need no room of their own in the picture (a
+        depth far too large for the part would otherwise frame a speck)."""
+        boxes = np.stack([primitive.mesh.bounds for primitive in self.primitives])
+        return np.stack([boxes[:, 0].min(axis=0), boxes[:, 1].max(axis=0)])
+
+    @property
     def bounds(self) -> np.ndarray:
-        """Bounds of all geometry, grown by the extrusion depth (the volume under the surface)."""
+        """Bounds of all geometry, grown by the extrusion depth (the volume under the surface):
+        what the clip planes must hold."""
         lows, highs = [], []
         for primitive in self.primitives:
             box = primitive.mesh.bounds

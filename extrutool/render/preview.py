@@ -81,10 +81,10 @@ def preview_views(
     scene = as_scene(asset)
     if orbit is not None:
         size = chosen.size
-        cameras = orbit_cameras(scene.bounds, orbit, size[0] / size[1], fov_deg=chosen.fov_deg, up=chosen.up)
+        cameras = orbit_cameras(scene.surface_bounds, orbit, size[0] / size[1], fov_deg=chosen.fov_deg, up=chosen.up)
     from extrutool.render.renderer import SceneRenderer
 
-    views = {name: replace(chosen, camera=camera).resolved(scene.bounds) for name, camera in cameras.items()}
+    views = {name: replace(chosen, camera=camera).resolved(scene.surface_bounds) for name, camera in cameras.items()}
     with SceneRenderer(scene) as renderer:  # uploaded once for every view
         return {name: renderer.render(view).image for name, view in views.items()}
 
@@ -110,7 +110,7 @@ def named_views(
         elif name in scene.camera_problems:
             raise UsageError(f"the asset's camera {name!r} {scene.camera_problems[name]}")
         elif name in STANDARD_VIEWS:
-            views[name] = standard_view(name, scene.bounds, aspect, fov_deg=fov_deg)
+            views[name] = standard_view(name, scene.surface_bounds, aspect, fov_deg=fov_deg)
         else:
             own = f"the asset's cameras: {', '.join(scene.cameras)}; " if scene.cameras else "the asset has none; "
             raise UsageError(f"no camera named {name!r} ({own}standard views: {', '.join(STANDARD_VIEWS)})")
@@ -143,7 +143,7 @@ def preview(
     from extrutool.render.renderer import render_frame
 
     scene = as_scene(asset)
-    return render_frame(scene, RenderOptions.of(options, **overrides).resolved(scene.bounds)).image
+    return render_frame(scene, RenderOptions.of(options, **overrides).resolved(scene.surface_bounds)).image
 
 
 def preview_stats(
@@ -160,7 +160,7 @@ def preview_stats(
 
     overrides.pop("stats", None)  # measured whatever is asked: that is what this function is for
     scene = as_scene(asset)
-    chosen = RenderOptions.of(options, **overrides, stats=True).resolved(scene.bounds)
+    chosen = RenderOptions.of(options, **overrides, stats=True).resolved(scene.surface_bounds)
     with SceneRenderer(scene) as renderer:
         renderer.render(chosen)  # warm-up: compiles and first-draw set-up
         frame = renderer.render(chosen)

@@ -118,13 +118,20 @@ def _vertex_data(primitive: Primitive) -> tuple[bytes, tuple[str, ...], bytes]:
     """The interleaved vertex buffer's bytes and its format (moderngl's: the format string, then
     the attribute names), and the index buffer's bytes. Vertices are split at mirror seams so
     that each side's frames are its own (``frames.split_at_mirror_seams``). Every attribute the
-    mesh has is in the buffer; a program reads those its feature key compiles in."""
+    mesh has is in the buffer (the frames only where the primitive is extruded); a program reads
+    those its feature key compiles in."""
     mesh = primitive.mesh
-    source, indices = split_at_mirror_seams(mesh.uvs, mesh.indices)
-    positions, uvs = mesh.positions[source], mesh.uvs[source]
-    dpdu, dpdv = uv_derivatives(positions, uvs, indices)
-    columns = [positions, mesh.normals[source], uvs, dpdu, dpdv]
-    names = ["in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv"]
+    if primitive.extrusion is None:
+        # No march, no frames: they cost most of a large plain asset's upload.
+        source, indices = np.arange(len(mesh.positions)), mesh.indices
+        columns = [mesh.positions, mesh.normals, mesh.uvs]
+        names = ["in_position", "in_normal", "in_uv"]
+    else:
+        source, indices = split_at_mirror_seams(mesh.uvs, mesh.indices)
+        positions, uvs = mesh.positions[source], mesh.uvs[source]
+        dpdu, dpdv = uv_derivatives(positions, uvs, indices)
+        columns = [positions, mesh.normals[source], uvs, dpdu, dpdv]
+        names = ["in_position", "in_normal", "in_uv", "in_dpdu", "in_dpdv"]
     for number, uv_set in enumerate(mesh.uv_sets):
         columns.append(uv_set[source])
         names.append(f"in_uv{number}")
@@ -323,8 +330,8 @@ class SceneRenderer:
             raise RuntimeError("this SceneRenderer was released")
         ctx = self.ctx
         width, height = options.size
-        options = options.resolved(self.scene.bounds)
-        camera = options.camera.with_clip_planes(self.scene.bounds)
+        options = options.resolved(self.scene.surface_bounds)
+        camera = options.camera.with_clip_planes(self.scene.bounds)  # the volume under the surfaces too
         view_projection = camera.view_projection(width / height).astype(np.float32)
         lights = np.asarray(options.light, np.float64).reshape(-1, 3)
         lights = (lights / np.linalg.norm(lights, axis=1, keepdims=True)).astype(np.float32)
