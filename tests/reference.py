@@ -113,3 +113,50 @@ def cast_shadows(
         point = before + to_light * (rise * k / samples)[..., None]
         shadowed |= wall & solid_at(point)
     return wall, shadowed
+
+
+def cast_floor_shadows(
+    rgba8: np.ndarray,
+    size_m: tuple[float, float],
+    depth: float,
+    camera: Camera,
+    image_size: tuple[int, int],
+    light: tuple[float, float, float],
+    *,
+    samples: int = 400,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(floor hit, shadowed) for a material with a floor: per pixel, whether the ray reaches the
+    floor (z = -depth) inside the quad without meeting the shape, and whether a ray from that
+    floor point towards ``light`` meets the shape, or the floor's rim (the quad's edges, below
+    the surface), before it leaves through the top (z = 0)."""
+    eye, direction = pixel_rays(camera, image_size)
+    shape = rgba8[..., 3] >= 128
+    h, w = shape.shape
+
+    def uv_of(point: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return point[..., 0] / size_m[0] + 0.5, 0.5 - point[..., 1] / size_m[1]
+
+    def in_square(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return (u >= 0) & (u < 1) & (v >= 0) & (v < 1)
+
+    def shape_at(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+        return shape[np.clip((v * h).astype(int), 0, h - 1), np.clip((u * w).astype(int), 0, w - 1)]
+
+    blocked = np.zeros(direction.shape[:2], bool)  # the view ray met the shape or the rim first
+    for k in range(samples + 1):
+        z = -depth * k / samples
+        point = eye + direction * ((z - eye[2]) / direction[..., 2])[..., None]
+        u, v = uv_of(point)
+        if k == 0:
+            entered = in_square(u, v)
+        blocked |= entered & (~in_square(u, v) | shape_at(u, v))
+    floor_point = eye + direction * ((-depth - eye[2]) / direction[..., 2])[..., None]
+    floor = entered & ~blocked
+    to_light = np.asarray(light, np.float64) / np.linalg.norm(light)
+    rise = depth / to_light[2]  # path length from the floor up to z = 0
+    shadowed = np.zeros_like(floor)
+    for k in range(1, samples + 1):
+        point = floor_point + to_light * (rise * k / samples)
+        u, v = uv_of(point)
+        shadowed |= floor & (~in_square(u, v) | shape_at(u, v))
+    return floor, shadowed

@@ -21,6 +21,10 @@ EXPECTED_KEYS = {
     "outward": {"outward": True, "refine": DEFAULT_REFINE_STEPS},  # bisection comes with it
     "base colour": {"textures": ("base_color",), "uv_sets": 1},
     "all textures": {"textures": TEXTURE_SLOTS, "uv_sets": 1},  # no TANGENT: derived frames
+    "metallic-roughness": {"textures": ("metallic_roughness",), "uv_sets": 1},
+    "occlusion": {"textures": ("occlusion",), "uv_sets": 1},
+    "emissive": {"textures": ("emissive",), "uv_sets": 1},
+    "second UV set": {"textures": ("base_color",), "uv_sets": 2},  # TEXCOORD_1 passed as well
     "normal": {"textures": ("normal",), "uv_sets": 1},
     "normal, tangents": {"textures": ("normal",), "uv_sets": 1, "vertex_tangents": True},
     "vertex colours": {"vertex_colors": True},
@@ -107,10 +111,32 @@ def test_variant_scenes_draw_what_their_feature_must(scenes, gl):
     assert np.array_equal(images["vertex colours"][..., 3], plain[..., 3])
     assert np.abs(images["vertex colours"].astype(int) - plain).max() <= 1
     # Textures change the colours, not which pixels are drawn.
-    for name in ("base colour", "all textures", "normal", "normal, tangents"):
+    textured = ("base colour", "all textures", "metallic-roughness", "occlusion", "emissive", "second UV set")
+    for name in (*textured, "normal", "normal, tangents"):
         assert np.array_equal(images[name][..., 3] > 0, covered), name
         changed = np.any(images[name][..., :3] != plain[..., :3], axis=-1)
-        assert changed[covered].mean() > 0.5, name
+        # The emissive texture is black on half its squares: there it adds nothing.
+        assert changed[covered].mean() > (0.3 if name == "emissive" else 0.5), name
+    # Occlusion only takes ambient light away, emission only adds light (to within a level of
+    # rounding), the rest of the shading as it was.
+    assert (images["occlusion"][covered][:, :3].astype(int) <= plain[covered][:, :3].astype(int) + 1).all()
+    assert (images["emissive"][covered][:, :3].astype(int) >= plain[covered][:, :3].astype(int) - 1).all()
+    # TEXCOORD_1 is TEXCOORD_0 scaled: the same texture read through TEXCOORD_0 with that scale as a
+    # KHR_texture_transform draws the same image (walls included, through the Jacobian), and one
+    # read from TEXCOORD_0 unscaled (the set ignored) draws another.
+    on_first = scenes["base colour"].primitives[0]
+    scale = effects_bench.SECOND_UV_SCALE
+    transformed = replace(
+        on_first.material,
+        base_color_texture=replace(on_first.material.base_color_texture, transform=(scale, 0, 0, 0, scale, 0)),
+    )
+    with VariantRenderer(
+        replace(scenes["base colour"], primitives=(replace(on_first, material=transformed),))
+    ) as renderer:
+        scaled_on_first = renderer.render(options).image
+    second = images["second UV set"]
+    assert np.abs(second.astype(int) - scaled_on_first).max() <= 1
+    assert np.any(second[..., :3] != images["base colour"][..., :3], axis=-1)[covered].mean() > 0.5
     # On a plane whose UVs run along x and -y, TANGENT (+x, w = 1) and the frame derived from
     # screen derivatives are the same frame.
     assert np.array_equal(images["normal"], images["normal, tangents"])

@@ -106,3 +106,39 @@ def test_top_faces_take_the_materials_normal_map_and_walls_the_extrusions(gl, tm
     # there (the box's normal map leans by less than 30 degrees).
     lean = np.degrees(np.arcsin(np.clip(np.abs(np.sum(normals * plain, axis=-1)), 0.0, 1.0)))
     assert np.median(lean[walls]) < 30.0
+
+
+def test_the_preview_leaves_out_the_fallback_textures_apply_added(tmp_path):
+    """``apply`` gives plain viewers the shape as an alpha mask and a baked normal map; extrutool's
+    own preview draws the real extrusion instead, so it reads the material without them (marked
+    in the textures' extras, or, in assets from before the mark, known by name) and keeps a
+    texture of the user's own that happens to share a name."""
+    import pygltflib
+
+    from extrutool.demo import builtin
+    from extrutool.gltf.scene import load_scene
+
+    path = tmp_path / "quad.glb"
+    extrutool.save_asset(extrutool.apply(builtin.quad(), _ring_map(), depth=DEPTH), path)
+    gltf = pygltflib.GLTF2().load(str(path))
+    written = gltf.materials[0]
+    assert written.alphaMode == "MASK" and written.pbrMetallicRoughness.baseColorTexture is not None
+    assert written.normalTexture is not None  # what plain viewers get
+    material = load_scene(path).primitives[0].material
+    assert material.base_color_texture is None and material.normal_texture is None
+    assert material.alpha_mode == "OPAQUE"
+
+    legacy = tmp_path / "legacy.glb"  # written before the mark: the names alone
+    for texture in gltf.textures:
+        texture.extras = {}
+    gltf.save(str(legacy))
+    material = load_scene(legacy).primitives[0].material
+    assert material.base_color_texture is None and material.normal_texture is None
+
+    own = tmp_path / "own.glb"  # a texture of the user's named like the fallback, with extras of its own
+    mask = gltf.textures[gltf.materials[0].pbrMetallicRoughness.baseColorTexture.index]
+    mask.extras = {"author": "me"}
+    gltf.save(str(own))
+    kept = load_scene(own).primitives[0].material
+    assert kept.base_color_texture is not None and kept.alpha_mode == "MASK"
+    assert kept.normal_texture is None

@@ -1019,3 +1019,28 @@ def test_a_convex_shape_casts_no_shadow_on_its_own_lit_walls(gl, tmp_path):
     assert walls.sum() > 500, "the view must show the walls that face the light"
     darkened = (lit[..., 0] - shadowed[..., 0] > 2) & walls
     assert darkened.sum() <= 0.005 * walls.sum(), f"{darkened.sum()} of {walls.sum()} lit wall pixels shadowed"
+
+
+def test_the_floor_is_shadowed_by_the_walls_as_a_cpu_shadow_cast_says(gl, tmp_path):
+    """With a floor and ``--shadows``, floor points a ray to the light leaves blocked (by a bar,
+    or by the floor's rim on the quad's edge) lose the light's share, and no others."""
+    from .reference import cast_floor_shadows
+
+    mask = np.zeros((96, 96), bool)
+    for left in range(14, 86, 16):
+        mask[24:72, left : left + 5] = True
+    emap = extrutool.bake(mask)
+    path = tmp_path / "floor-shadows.glb"
+    depth = 0.12
+    extrutool.save_asset(extrutool.apply(_quad_with_uvs(UPRIGHT), emap, depth=depth, floor=True), path)
+    camera = _camera(35.0, 100.0, 1.8)
+    light = (-0.7, 0.2, 0.6)
+    shaded = extrutool.preview(path, size=SIZE, camera=camera, light=light, shadows=True).astype(int)
+    unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
+    floor, shadowed = cast_floor_shadows(emap.to_rgba(8), (1.0, 1.0), depth, camera, SIZE, light)
+    stats = extrutool.preview_stats(path, size=SIZE, camera=camera)
+    judged = floor & (stats.hit_depth > 0.999)  # the floor by both accounts
+    assert judged.sum() > 3000
+    dark = unshadowed[..., 0] - shaded[..., 0] > 2
+    agreement = (dark[judged] == shadowed[judged]).mean()
+    assert 0.15 < shadowed[judged].mean() < 0.85 and agreement >= 0.99, (shadowed[judged].mean(), agreement)

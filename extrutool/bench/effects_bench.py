@@ -58,6 +58,7 @@ OUTWARD_TEXELS = 2.0
 TARGET_NO_EFFECT_RATIO = 1.05  # a scene that enables no effect, against the bare march
 TEXTURE_SIZE = 512  # the material rows' textures, RGBA8
 EMISSIVE_FACTOR = (0.25, 0.22, 0.18)  # times the emissive texture: a glow that shows, not one that saturates
+SECOND_UV_SCALE = 2.0  # TEXCOORD_1 of the second-UV-set row: TEXCOORD_0 scaled, so the two sets' Jacobians differ
 #: The material rows' textures, by the glTF texture index their TextureRefs name (Scene.textures).
 BASE_COLOR, BASE_COLOR_ALPHA, METALLIC_ROUGHNESS, NORMAL, OCCLUSION, EMISSIVE = range(6)
 
@@ -90,6 +91,27 @@ MATERIAL_VARIANTS = (
         "all five textures",
         "base colour, metallic-roughness, normal (frame from screen derivatives), occlusion, emissive",
         scene="all textures",
+    ),
+    Variant(
+        "metallic-roughness texture",
+        "metalness (B) and roughness (G) read from a texture, factors 1 (FEATURE_METALLIC_ROUGHNESS_TEXTURE)",
+        scene="metallic-roughness",
+    ),
+    Variant(
+        "occlusion texture",
+        "ambient occlusion (R) read from a texture, strength 1 (FEATURE_OCCLUSION_TEXTURE)",
+        scene="occlusion",
+    ),
+    Variant(
+        "emissive texture",
+        "an sRGB emissive texture times a dim emissive factor (FEATURE_EMISSIVE_TEXTURE)",
+        scene="emissive",
+    ),
+    Variant(
+        "second UV set",
+        f"the base colour texture read through TEXCOORD_1 (TEXCOORD_0 times {SECOND_UV_SCALE:g}): the march's "
+        "displacement taken into it through the two sets' screen-space Jacobians",
+        scene="second UV set",
     ),
     Variant(
         "normal map, no TANGENT",
@@ -298,6 +320,10 @@ def variant_scenes(plain: Scene, grown: Scene) -> dict[str, Scene]:
         occlusion_texture=TextureRef(OCCLUSION),
         emissive_texture=TextureRef(EMISSIVE),
     )
+    # A second UV set that is not the extrusion's: the shader maps the march's displacement into
+    # it through the two sets' screen-space Jacobians (shaders/material.glsl, slot_coords).
+    first_uvs = mesh.uv_sets[0] if mesh.uv_sets else mesh.uvs
+    two_uv_sets = replace(mesh, uv_sets=(first_uvs, (SECOND_UV_SCALE * first_uvs).astype(np.float32)))
     without_tangents = replace(mesh, tangents=None)
     tangents = mesh.tangents
     if tangents is None:  # apply() writes TANGENT; a plane's is +u, right-handed, wherever it is missing
@@ -307,6 +333,16 @@ def variant_scenes(plain: Scene, grown: Scene) -> dict[str, Scene]:
         "outward": grown,
         "base colour": changed(material=textured),
         "all textures": changed(material=all_five, mesh=without_tangents),
+        "metallic-roughness": changed(
+            material=replace(
+                surface, metallic=1.0, roughness=1.0, metallic_roughness_texture=TextureRef(METALLIC_ROUGHNESS)
+            )
+        ),
+        "occlusion": changed(material=replace(surface, occlusion_texture=TextureRef(OCCLUSION))),
+        "emissive": changed(material=replace(surface, emissive=EMISSIVE_FACTOR, emissive_texture=TextureRef(EMISSIVE))),
+        "second UV set": changed(
+            material=replace(surface, base_color_texture=TextureRef(BASE_COLOR, tex_coord=1)), mesh=two_uv_sets
+        ),
         "normal": changed(material=normal_mapped, mesh=without_tangents),
         "normal, tangents": changed(material=normal_mapped, mesh=replace(mesh, tangents=tangents)),
         "vertex colours": changed(mesh=replace(mesh, colors=np.ones((len(mesh.positions), 4), np.float32))),
@@ -479,11 +515,13 @@ def _material_reading(by: dict[tuple[str, str], Timing], shapes: list[str]) -> l
         f"{name} draws {share(name)} the no-effect frame's pixels" for name in ("alpha MASK", "floor") if name in names
     )
     text = (
-        f"The rows from {names[0]} on draw the same plane with its material (to unlit), its extrusion "
-        "(floor) or its chart map changed in memory, timed in the same rounds against the same no-effect "
-        "frame: each is what a material that uses the feature costs. A material that does not use it "
-        "compiles none of it, so the no-effect frame is unchanged by it. The alpha rows read the base "
-        "colour texture too: their cost over that row is the alpha mode's. Some change how many pixels "
+        f"The rows from {names[0]} on draw the same plane with its material (to unlit), its mesh's "
+        "attributes (a second UV set, TANGENT, COLOR_0), its extrusion (floor) or its chart map changed in "
+        "memory, timed in the same rounds against the same no-effect frame: each is what a material that "
+        "uses the feature costs. A material that does not use it compiles none of it, so the no-effect "
+        "frame is unchanged by it. The alpha rows and the second UV set read the base colour texture too: "
+        "their cost over that row is the alpha mode's, or the second set's (its Jacobian and one more "
+        "attribute). Some change how many pixels "
         f"are drawn, which is part of what they cost: {drawn} (with a floor every pixel of the plane is "
         "drawn; without one the misses are discarded, after their march). "
         + (

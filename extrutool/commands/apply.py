@@ -69,7 +69,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=CHART_MODES,
         default=DEFAULT_CHARTS,
         help="chart maps, which keep the march inside each UV chart of an unwrapped atlas: auto (where the UV "
-        "set is an atlas of non-overlapping charts), on (required), off (default %(default)s)",
+        "set is an atlas of non-overlapping charts), on (required) or off; default: %(default)s",
     )
     parser.add_argument(
         "--no-normal-map",

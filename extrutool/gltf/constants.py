@@ -32,3 +32,11 @@ SUPPORTED_REQUIRED_EXTENSIONS = frozenset(
 )
 
 GLTF_SUFFIXES = (".glb", ".gltf")
+
+#: Materials, as the preview reads them (extrutool.gltf.materials), declared here so that the
+#: renderer's feature key names them without loading the glTF reader.
+ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+#: The material's texture slots, in the order the shaders bind them.
+TEXTURE_SLOTS = ("base_color", "metallic_roughness", "normal", "occlusion", "emissive")
+#: UV sets a primitive's material textures may use (TEXCOORD_0 to TEXCOORD_3).
+MAX_UV_SETS = 4

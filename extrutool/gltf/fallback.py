@@ -22,10 +22,15 @@ FALLBACK_NAMES = {"mask": "shape mask", "normals": "shape normals"}
 FALLBACK_MARK = {"extrutool": {"fallback": True}}
 
 
-def is_fallback_texture(name: object, extras: object) -> bool:
-    """Whether a texture (its ``name`` and ``extras``) is one of extrutool's fallback textures."""
+def is_fallback_texture(slot: str, name: object, extras: object) -> bool:
+    """Whether a texture (its ``name`` and ``extras``) in a material's ``slot`` is one of
+    extrutool's fallback textures: marked so, or, as assets written before the mark have them,
+    named as the fallback of that slot and carrying no extras."""
     ours = extras.get("extrutool") if isinstance(extras, dict) else None
-    return (isinstance(ours, dict) and ours.get("fallback") is True) or name in FALLBACK_NAMES.values()
+    if isinstance(ours, dict) and ours.get("fallback") is True:
+        return True
+    legacy = {"base_color": FALLBACK_NAMES["mask"], "normal": FALLBACK_NAMES["normals"]}
+    return not extras and legacy.get(slot) == name
 
 
 def shape_mask(extrusion_map: ExtrusionMap) -> np.ndarray:

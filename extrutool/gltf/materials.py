@@ -19,21 +19,19 @@ import pygltflib
 
 from extrutool.core.errors import ExtrutoolWarning, InputError
 from extrutool.gltf.constants import (
+    ALPHA_MODES,
     MAG_FILTERS,
     MATERIALS_EMISSIVE_STRENGTH,
     MATERIALS_UNLIT,
+    MAX_UV_SETS,
     MIN_FILTERS,
     REPEAT,
+    TEXTURE_SLOTS,
     TEXTURE_TRANSFORM,
     WRAP_MODES,
 )
 from extrutool.gltf.reader import finite_numbers
 
-ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
-#: The material's texture slots, in the order the shaders bind them.
-TEXTURE_SLOTS = ("base_color", "metallic_roughness", "normal", "occlusion", "emissive")
-#: UV sets a primitive's material textures may use (TEXCOORD_0 to TEXCOORD_3).
-MAX_UV_SETS = 4
 IDENTITY_UV_TRANSFORM = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
 Color3 = tuple[float, float, float]

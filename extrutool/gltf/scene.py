@@ -118,7 +118,7 @@ def _without_fallback(surface: SurfaceMaterial, textures: list[pygltflib.Texture
     dropped: dict[str, object] = {}
     for slot, ref in surface.textures().items():
         texture = textures[ref.texture]
-        if is_fallback_texture(texture.name, texture.extras):
+        if is_fallback_texture(slot, texture.name, texture.extras):
             dropped[f"{slot}_texture"] = None
             if slot == "base_color" and surface.alpha_mode == "MASK":
                 dropped["alpha_mode"] = "OPAQUE"
@@ -130,6 +130,14 @@ def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: 
     pixels = reader.texture_pixels(texture_index)
     if pixels.dtype != np.uint8 or pixels.shape[2] != 4:
         raise InputError(f"material {material.name!r}: chart map must be an 8-bit RGBA image", reader.origin)
+    # Its alpha is opaque everywhere: a texture that is not (a colour texture the link was
+    # renumbered onto by another tool) would stop the march at made-up chart edges.
+    if not (pixels[..., 3] == 255).all():
+        raise InputError(
+            f"material {material.name!r}: chartMap texture {texture_index} is not a chart map (its alpha is not "
+            "opaque everywhere); was the asset's texture list rewritten by another tool?",
+            reader.origin,
+        )
     return pixels
 
 

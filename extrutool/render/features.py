@@ -16,7 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from extrutool.core.march import MAX_STEPS_LIMIT
-from extrutool.gltf.materials import ALPHA_MODES, MAX_UV_SETS, TEXTURE_SLOTS
+from extrutool.gltf.constants import ALPHA_MODES, MAX_UV_SETS, TEXTURE_SLOTS
 
 #: Debug views (``preview --debug``) and their shader codes.
 DEBUG_VIEWS = {"iterations": 1, "normals": 2, "depth": 3, "uv": 4}
@@ -93,15 +93,33 @@ class RenderFeatures:
             return replace(self, uv_sets=0).canonical()
         if self.vertex_tangents and "normal" not in self.textures:
             return replace(self, vertex_tangents=False).canonical()
-        if self.debug_view is not None and (self.textures or self.vertex_colors or self.alpha_mode != "OPAQUE"):
-            # Debug views show geometry and the march, not the material.
-            return replace(
-                self, textures=(), uv_sets=0, vertex_colors=False, alpha_mode="OPAQUE", unlit=False
-            ).canonical()
-        if self.unlit and (self.lights or self.shadows or "normal" in self.textures or "occlusion" in self.textures):
+        if self.debug_view is not None:
+            # Debug views show geometry and the march, not the colours: of the material they keep
+            # the normal map (the normals view shows it) and MASK's cut-outs (which change what
+            # is drawn, so they read the base colour's alpha); BLEND is drawn opaque.
+            mask = self.alpha_mode == "MASK"
+            kept = tuple(
+                slot
+                for slot in self.textures
+                if (slot == "normal" and self.debug_view == "normals") or (slot == "base_color" and mask)
+            )
+            wanted = replace(
+                self,
+                textures=kept,
+                uv_sets=self.uv_sets if kept else 0,
+                vertex_colors=self.vertex_colors and mask,
+                alpha_mode="MASK" if mask else "OPAQUE",
+                unlit=False,
+            )
+            if wanted != self:
+                return wanted.canonical()
+        unlit_reads = ("base_color",)  # KHR_materials_unlit: the base colour (and its alpha) alone
+        if self.unlit and (self.lights or self.shadows or any(slot not in unlit_reads for slot in self.textures)):
             # Unlit: no light reaches the shading, so nothing that only lighting reads is compiled.
-            kept = tuple(slot for slot in self.textures if slot not in ("normal", "occlusion", "metallic_roughness"))
-            return replace(self, lights=0, shadows=False, textures=kept, vertex_tangents=False).canonical()
+            kept = tuple(slot for slot in self.textures if slot in unlit_reads)
+            return replace(
+                self, lights=0, shadows=False, textures=kept, uv_sets=self.uv_sets if kept else 0, vertex_tangents=False
+            ).canonical()
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
         if (

@@ -349,14 +349,14 @@ class SceneRenderer:
             ctx.finish()
             started = time.perf_counter()
             for uploaded in order:
-                program, vertex_array = draws[id(uploaded)]
+                program, vertex_array, features = draws[id(uploaded)]
                 self._set_uniforms(program, uploaded.primitive, options, view_projection, camera, lights)
                 self._bind_textures(program, uploaded)
                 if uploaded.primitive.double_sided:
                     ctx.disable(moderngl.CULL_FACE)
                 else:
                     ctx.enable(moderngl.CULL_FACE)
-                if uploaded.primitive.material.alpha_mode == "BLEND" and not blended:
+                if features.alpha_mode == "BLEND" and not blended:  # as compiled: debug views draw it opaque
                     # Blended surfaces come last, far to near, over everything opaque, and leave
                     # the depth buffer as the opaque ones made it.
                     blended = True
@@ -388,8 +388,11 @@ class SceneRenderer:
         figures = np.ascontiguousarray(np.frombuffer(stats, np.float32).reshape(height, width, 4)[::-1])
         return Frame(image, frame_ms, figures[..., 0], figures[..., 1], figures[..., 2])
 
-    def _draw_for(self, uploaded: _Uploaded, options: RenderOptions) -> tuple[moderngl.Program, moderngl.VertexArray]:
-        """The primitive's program for this frame and its vertex array (made once per program)."""
+    def _draw_for(
+        self, uploaded: _Uploaded, options: RenderOptions
+    ) -> tuple[moderngl.Program, moderngl.VertexArray, RenderFeatures]:
+        """The primitive's program for this frame, its vertex array (made once per program) and
+        the canonical feature key it was compiled from."""
         features = features_for(uploaded.primitive, options, others=uploaded.writes_depth)
         if features.technique == "relaxed-cone" and uploaded.relaxed is None:
             uploaded.relaxed = self._relaxed_cones(uploaded.primitive)
@@ -402,7 +405,7 @@ class SceneRenderer:
                 index_element_size=4,
                 skip_errors=True,
             )
-        return program, uploaded.vertex_arrays[program]
+        return program, uploaded.vertex_arrays[program], features.canonical()
 
     @staticmethod
     def _bind_textures(program: moderngl.Program, uploaded: _Uploaded) -> None:
