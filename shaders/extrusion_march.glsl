@@ -122,6 +122,27 @@ struct ChartTexel {
     float safe;   // chart texels the point is at least from another chart's texels
 };
 
+// Where the distance to the chart's edge grows, in chart texels per texel, from the texels of
+// this chart alone (across its edge another chart's distances grow the other way): one-sided
+// differences towards the neighbours that are this chart's.
+vec2 chart_edge_gradient(vec2 uv, float chart) {
+    ivec2 texel = ivec2(min(floor(clamp(uv, 0.0, 1.0) * u_chart_size), u_chart_size - 1.0));
+    ivec2 last = ivec2(u_chart_size) - 1;
+    vec4 here = texelFetch(u_chart_map, texel, 0) * 255.0;
+    vec2 gradient = vec2(0.0);
+    for (int axis = 0; axis < 2; ++axis) {
+        ivec2 step_to = axis == 0 ? ivec2(1, 0) : ivec2(0, 1);
+        vec4 ahead = texelFetch(u_chart_map, clamp(texel + step_to, ivec2(0), last), 0) * 255.0;
+        vec4 behind = texelFetch(u_chart_map, clamp(texel - step_to, ivec2(0), last), 0) * 255.0;
+        bool ahead_ours = floor(ahead.r + 0.5) + 256.0 * floor(ahead.g + 0.5) == chart;
+        bool behind_ours = floor(behind.r + 0.5) + 256.0 * floor(behind.g + 0.5) == chart;
+        float slope = ahead_ours && behind_ours ? 0.5 * (ahead.b - behind.b)
+                    : (ahead_ours ? ahead.b - here.b : (behind_ours ? here.b - behind.b : 0.0));
+        gradient[axis] = slope;
+    }
+    return gradient;
+}
+
 ChartTexel chart_at(vec2 uv) {
     vec2 q = clamp(uv, 0.0, 1.0) * u_chart_size;
     vec2 texel = min(floor(q), u_chart_size - 1.0);
@@ -308,14 +329,20 @@ MarchHit march(vec3 origin, vec3 ray, vec2 domain_lo, vec2 domain_hi, bool accep
 #ifdef FEATURE_FLOOR
 #ifdef FEATURE_CHARTS
         else if (left_chart) {
-            // The chart's edge is a rim, between the last sample in the chart and this one;
-            // its normal faces back along the ray.
+            // The chart's edge is a rim, between the last sample in the chart and this one,
+            // facing into the chart: up the chart map's distance to the edge, which is a covector
+            // in chart texels, taken into map texels (chart texels per map texel: chart size over
+            // tiles times map size). Back along the ray where the distance is flat (a chart a
+            // few texels wide).
             hit.found = true;
             hit.on_rim = true;
             hit.p = origin + s_outside * ray;
             hit.outside = hit.p;
+            vec2 into = chart_edge_gradient(hit.p.xy / u_tiles - chart_square, own_chart)
+                        * u_chart_size / (u_tiles * u_map_size);
             vec2 across = ray.xy * TEXELS_PER_UNIT;
-            hit.rim_gradient = dot(across, across) > 0.0 ? -normalize(across) : vec2(0.0);
+            hit.rim_gradient = dot(into, into) > 0.0 ? normalize(into)
+                             : (dot(across, across) > 0.0 ? -normalize(across) : vec2(0.0));
         }
 #endif
         else if (accept_exhausted || (!exhausted && s_box < s_layer)) {

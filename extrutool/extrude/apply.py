@@ -156,7 +156,7 @@ def apply(
     double_sided: bool = False,
     materials: Sequence[str] | Mapping[str, str] | None = None,
     uv_set: int = 0,
-    unwrap: UnwrapOptions | None = None,
+    unwrap: UnwrapOptions | bool | None = None,
     normal_map: bool = True,
     floor: bool = False,
     charts: str = DEFAULT_CHARTS,
@@ -171,8 +171,9 @@ def apply(
     surface from that side (as a double-sided normal map flips for the back). ``materials``
     names the materials to extrude (default: all, and primitives without a material, which get
     one with ``base_color``); with an atlas (:class:`~extrutool.baking.atlas.MapAtlas`) it maps each
-    material's name to its tile. ``uv_set`` is the TEXCOORD set the map uses. ``unwrap`` first
-    unwraps the mesh with xatlas (:func:`~extrutool.unwrap.unwrap.unwrap_document`) and uses the atlas.
+    material's name to its tile. ``uv_set`` is the TEXCOORD set the map uses. ``unwrap`` (True,
+    or :class:`~extrutool.unwrap.options.UnwrapOptions`) first unwraps the mesh with xatlas
+    (:func:`~extrutool.unwrap.unwrap.unwrap_document`) and uses the atlas.
     ``normal_map`` adds the fallback normal map for plain viewers (and TANGENT where missing).
     ``floor`` puts a floor at the extrusion depth, drawn where a ray meets no shape, so the shapes
     stand on it (emboss; a map baked with ``invert`` engraves); plain viewers then see the whole
@@ -194,6 +195,12 @@ def apply(
     document = _document(mesh)
     emap = extrusion_map if isinstance(extrusion_map, (ExtrusionMap, MapAtlas)) else load_any_map(extrusion_map)
     first = next(iter(emap.maps.values())) if isinstance(emap, MapAtlas) else emap
+    if unwrap is True:
+        unwrap = UnwrapOptions()
+    elif unwrap is False:
+        unwrap = None
+    elif unwrap is not None and not isinstance(unwrap, UnwrapOptions):
+        raise UsageError(f"unwrap must be True, False or UnwrapOptions, got {type(unwrap).__name__}")
     if unwrap is not None:
         sets = {done.uv_set for done in unwrap_document(document, unwrap)}
         if len(sets) > 1:
