@@ -539,3 +539,16 @@ def test_obj_and_mtl_in_latin_1_load_with_or_without_charset_normalizer(tmp_path
     assert len(document.read(primitive.indices).reshape(-1)) == 6
     (mesh,) = extrutool.load_mesh(obj)
     assert mesh.name == "café" and len(mesh.indices) == 2
+
+
+def test_apply_unwraps_on_request_with_true_or_options(tmp_path, emap):
+    """``apply(..., unwrap=True)`` is ``unwrap=UnwrapOptions()``: the atlas becomes TEXCOORD_1 and
+    the map uses it; anything else is a usage error, not a traceback."""
+    path = procedural.split_box(tmp_path / "box.glb")
+    for unwrap in (True, UnwrapOptions(resolution=256)):
+        asset = extrutool.apply(path, emap, depth=0.01, unwrap=unwrap)
+        assert asset.material.tex_coord == 1
+        attributes = asset.document.gltf.meshes[0].primitives[0].attributes
+        assert attributes.TEXCOORD_1 is not None
+    with pytest.raises(extrutool.UsageError, match="unwrap must be"):
+        extrutool.apply(path, emap, depth=0.01, unwrap="yes")
