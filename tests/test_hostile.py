@@ -145,22 +145,31 @@ def test_every_reader_refuses_the_hostile_file(gl, tmp_path, capfd, no_network, 
         assert not list(tmp_path.iterdir()), f"{argv[0]} left a file behind"
 
 
+# Runs extrutool under the address-space limit and reports its peak memory. It is started as a
+# small process of its own, which then forks extrutool: a child forked straight from pytest
+# counts pytest's own resident pages in its peak (Linux keeps the peak of the memory a child was
+# forked with across exec), so the figure would grow with whatever earlier tests left in memory.
+_LIMITED = """
+import os, resource, subprocess, sys
+limit = int(sys.argv[1])
+child = subprocess.Popen(
+    [sys.executable, "-m", "extrutool", *sys.argv[2:]],
+    stdout=subprocess.DEVNULL,
+    stderr=subprocess.PIPE,
+    preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_AS, (limit, limit)),
+)
+err = child.stderr.read()
+_, status, usage = os.wait4(child.pid, 0)
+sys.stderr.buffer.write(err)
+sys.stdout.write(f"{os.waitstatus_to_exitcode(status)} {usage.ru_maxrss // 1024}")
+"""
+
+
 def _run_limited(argv: list[str]) -> tuple[int, str, int]:
     """Run extrutool in a child under the address-space limit: (status, stderr, peak RSS in MB)."""
-
-    def limit() -> None:
-        resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
-
-    child = subprocess.Popen(
-        [sys.executable, "-m", "extrutool", *argv],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        preexec_fn=limit,
-    )
-    err = child.stderr.read().decode()
-    _, status, usage = os.wait4(child.pid, 0)
-    child.returncode = os.waitstatus_to_exitcode(status)
-    return child.returncode, err, usage.ru_maxrss // 1024
+    done = subprocess.run([sys.executable, "-c", _LIMITED, str(ADDRESS_SPACE), *argv], capture_output=True, check=True)
+    code, peak_mb = (int(value) for value in done.stdout.decode().split())
+    return code, done.stderr.decode(), peak_mb
 
 
 @pytest.mark.parametrize("name", MEMORY)

@@ -426,7 +426,7 @@ def test_several_views_in_one_call(gl, tmp_path, sheet):
     assert all(image.shape == (80, 96, 4) and (image[..., 3] > 0).mean() > 0.1 for image in images)
     assert len({image.tobytes() for image in images}) == 4  # four different sides
     # Each view is exactly what a single preview with that camera gives.
-    cameras = extrutool.orbit(extrutool.load_scene(path).bounds, 4, 96 / 80)
+    cameras = extrutool.orbit(extrutool.load_scene(path).surface_bounds, 4, 96 / 80)  # what previews frame
     single = extrutool.preview(path, size=(96, 80), camera=cameras["orbit-002"])
     assert single.tobytes() == views["orbit-002"].tobytes()
     sheet_image = extrutool.contact_sheet(views)
