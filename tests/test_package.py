@@ -27,8 +27,13 @@ def test_wheel_ships_shaders_and_assets_and_renders_when_installed(tmp_path):
     )
     (wheel,) = wheels.glob("extrutool-*.whl")
     names = set(zipfile.ZipFile(wheel).namelist())
-    for shader in ("surface.vert", "surface.frag", "extrusion_march.glsl", "lighting.glsl", "debug_views.glsl"):
-        assert f"extrutool/shaders/{shader}" in names
+    shaders = {
+        f"extrutool/shaders/{path.relative_to(Path(REPO) / 'shaders').as_posix()}"
+        for path in (Path(REPO) / "shaders").rglob("*")
+        if path.suffix in (".glsl", ".vert", ".frag")
+    }
+    assert {f"extrutool/shaders/{name}" for name in ("surface.frag", "brdf.glsl", "material.glsl")} <= shaders
+    assert shaders <= names, f"shaders missing from the wheel: {sorted(shaders - names)}"
     assert {"extrutool/assets/shapes.png", "extrutool/assets/crate.obj"} <= names
     modules = {path.relative_to(REPO).as_posix() for path in (Path(REPO) / "extrutool").rglob("*.py")}
     assert modules <= names, f"modules missing from the wheel: {sorted(modules - names)}"
