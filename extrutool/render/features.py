@@ -106,7 +106,6 @@ class RenderFeatures:
             wanted = replace(
                 self,
                 textures=kept,
-                uv_sets=self.uv_sets if kept else 0,
                 vertex_colors=self.vertex_colors and mask,
                 alpha_mode="MASK" if mask else "OPAQUE",
                 unlit=False,
@@ -117,9 +116,7 @@ class RenderFeatures:
         if self.unlit and (self.lights or self.shadows or any(slot not in unlit_reads for slot in self.textures)):
             # Unlit: no light reaches the shading, so nothing that only lighting reads is compiled.
             kept = tuple(slot for slot in self.textures if slot in unlit_reads)
-            return replace(
-                self, lights=0, shadows=False, textures=kept, uv_sets=self.uv_sets if kept else 0, vertex_tangents=False
-            ).canonical()
+            return replace(self, lights=0, shadows=False, textures=kept, vertex_tangents=False).canonical()
         if self.debug_view is not None and self.debug_view not in DEBUG_VIEWS:
             raise ValueError(f"unknown debug view {self.debug_view!r}; choose one of {', '.join(DEBUG_VIEWS)}")
         if (
@@ -307,7 +304,7 @@ DEFINES: tuple[Define, ...] = (
         "FEATURE_ALPHA",
         "the material's alpha mode (one of the ALPHA_* codes; opaque materials leave it undefined)",
         lambda k: str(ALPHA_CODES[k.alpha_mode]) if k.alpha_mode != "OPAQUE" else None,
-        {"ALPHA_MASK": str(ALPHA_CODES["MASK"]), "ALPHA_BLEND": str(ALPHA_CODES["BLEND"])},
+        _codes("ALPHA_", ALPHA_CODES),
     ),
     Define("FEATURE_UNLIT", "KHR_materials_unlit: the base colour, no lighting", lambda k: _flag(k.unlit)),
     Define(
