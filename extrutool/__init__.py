@@ -61,6 +61,8 @@ _API = {
     "load_mesh": "extrutool.gltf.mesh",
     "surface_mesh": "extrutool.gltf.mesh",
     "validate": "extrutool.gltf.validate",
+    "gltf_transform": "extrutool.gltf.transform",
+    "MapLinkWarning": "extrutool.gltf.identity",
     "UnwrapOptions": "extrutool.unwrap.options",
     "unwrap_document": "extrutool.unwrap.unwrap",
     "RenderOptions": "extrutool.render.options",
@@ -96,8 +98,10 @@ if TYPE_CHECKING:  # for type checkers and editors: the same names, imported eag
     from extrutool.extrude.apply import ExtrudedAsset, apply, asset_to_glb, save_asset
     from extrutool.gltf.document import Document, load_document
     from extrutool.gltf.extras import ExtrusionMaterial
+    from extrutool.gltf.identity import MapLinkWarning
     from extrutool.gltf.mesh import SurfaceMesh, load_mesh, surface_mesh
     from extrutool.gltf.scene import Scene, load_scene
+    from extrutool.gltf.transform import gltf_transform
     from extrutool.gltf.validate import validate
     from extrutool.render.options import RenderOptions
     from extrutool.render.preview import PreviewStats, contact_sheet, preview, preview_stats, preview_views

@@ -139,10 +139,11 @@ CASES = [
     ("preview {bad}/shared-child.glb -o {out}.png", 1, "more than once in the scene's hierarchy", "shared-child.glb"),
     ("preview {bad}/bad-color.glb -o {out}.png", 1, "baseColorFactor must be 4 numbers", "bad-color.glb"),
     ("preview {bad}/bad-data-uri.glb -o {out}.png", 1, "data URI is not valid base64", "bad-data-uri.glb"),
+    # Compressed geometry that lies (tests/test_compressed.py has the real encoders' streams).
+    ("preview {bad}/draco.glb -o {out}.png", 1, "is not a Draco stream", "draco.glb"),
+    ("apply {bad}/draco.glb -m {good}/map.png -o {out}.glb --depth 0.05", 1, "is not a Draco stream", "draco.glb"),
+    ("unwrap {bad}/meshopt.glb -o {out}.glb", 1, "but the bufferView holds", "meshopt.glb"),
     # glTF that needs extensions extrutool does not decode.
-    ("preview {bad}/draco.glb -o {out}.png", 1, "unsupported extension(s): KHR_draco_mesh_compression", "draco.glb"),
-    ("apply {bad}/draco.glb -m {good}/map.png -o {out}.glb --depth 0.05", 1, "KHR_draco_mesh_compression", "draco.glb"),
-    ("unwrap {bad}/meshopt.glb -o {out}.glb", 1, "unsupported extension(s): EXT_meshopt_compression", "meshopt.glb"),
     (
         "preview {bad}/unknown-required-extension.glb -o {out}.png",
         1,

@@ -135,9 +135,12 @@ def test_the_preview_leaves_out_the_fallback_textures_apply_added(tmp_path):
     material = load_scene(legacy).primitives[0].material
     assert material.base_color_texture is None and material.normal_texture is None
 
-    own = tmp_path / "own.glb"  # a texture of the user's named like the fallback, with extras of its own
+    # A texture of the user's named like the fallback, with extras and texels of its own (the
+    # normal map's image: not the texels the material's fallback digest names).
+    own = tmp_path / "own.glb"
     mask = gltf.textures[gltf.materials[0].pbrMetallicRoughness.baseColorTexture.index]
     mask.extras = {"author": "me"}
+    mask.source = gltf.textures[gltf.materials[0].normalTexture.index].source
     gltf.save(str(own))
     kept = load_scene(own).primitives[0].material
     assert kept.base_color_texture is not None and kept.alpha_mode == "MASK"

@@ -157,16 +157,16 @@ def test_floor_and_chart_map_round_trip_in_version_3_only():
     assert written["version"] == FLOOR_SCHEMA_VERSION == 3 and written["floor"] is True
     assert "chartMap" not in written
     read = material_from_extras({EXTRAS_KEY: written}, "a.glb")
-    assert read == (floor, 0, None)
+    assert read[:3] == (floor, 0, None)
 
     charted = plain.to_extras(0, chart_texture_index=5)
     assert charted["version"] == 3 and charted["floor"] is False and charted["chartMap"] == {"index": 5}
-    assert material_from_extras({EXTRAS_KEY: charted}, "a.glb") == (plain, 0, 5)
+    assert material_from_extras({EXTRAS_KEY: charted}, "a.glb")[:3] == (plain, 0, 5)
 
     both = ExtrusionMaterial(depth=0.05, max_distance=64.0, map_size=(16, 8), map_region=(4, 4, 16, 8), floor=True)
     written = both.to_extras(2, chart_texture_index=3)
     assert written["version"] == 3 and written["mapRegion"] == [4, 4, 16, 8]
-    assert material_from_extras({EXTRAS_KEY: written}, "a.glb") == (both, 2, 3)
+    assert material_from_extras({EXTRAS_KEY: written}, "a.glb")[:3] == (both, 2, 3)
 
 
 def test_version_1_and_2_documents_written_by_hand_still_read():

@@ -49,7 +49,9 @@ def test_other_readers_get_the_same_geometry_and_extras(tmp_path, emap):
     extras = gltf.materials[0].extras[EXTRAS_KEY]
     map_texture = extras["extrusionMap"]["index"]
     assert gltf.textures[map_texture].name == "extrusion map"
-    assert extras == asset.material.to_extras(map_texture_index=map_texture)
+    digest, fallbacks = extras["extrusionMap"]["digest"], extras["fallbacks"]
+    assert extras == asset.material.to_extras(map_texture_index=map_texture, map_digest=digest, fallbacks=fallbacks)
+    assert set(fallbacks) == {"baseColorTexture", "normalTexture"}
     assert extras["version"] == SCHEMA_VERSION and extras["tiles"] == [2.0, 3.0]
     transform = gltf.materials[0].pbrMetallicRoughness.baseColorTexture.extensions["KHR_texture_transform"]
     assert transform == {"scale": [2.0, 3.0]}
@@ -119,11 +121,11 @@ def test_asset_requiring_an_unknown_extension_is_refused(tmp_path, emap):
     path = tmp_path / "asset.glb"
     extrutool.save_asset(extrutool.apply(builtin.quad(), emap, depth=0.1), path)
     gltf = pygltflib.GLTF2().load(str(path))
-    gltf.extensionsUsed = ["KHR_draco_mesh_compression"]
-    gltf.extensionsRequired = ["KHR_draco_mesh_compression"]
-    bad = tmp_path / "draco.glb"
+    gltf.extensionsUsed = ["EXT_from_the_future"]
+    gltf.extensionsRequired = ["EXT_from_the_future"]
+    bad = tmp_path / "future.glb"
     gltf.save_binary(str(bad))
-    with pytest.raises(InputError, match="KHR_draco_mesh_compression"):
+    with pytest.raises(InputError, match="EXT_from_the_future"):
         extrutool.load_scene(bad)
 
 

@@ -54,7 +54,7 @@ REFUSED = {
     "billion-triangles.glb": "declares 1,000,000,000 triangles, over the limit",
     "lying-accessor-count.glb": "needs 12000000000 bytes but its bufferView holds 48",
     "view-past-buffer.glb": "bufferView 0 runs past the end of buffer 0",
-    "lying-chunk-length.glb": "chunk of 56128 bytes runs past the end of the file",
+    "lying-chunk-length.glb": "GLB 'JSON' chunk of",  # its length, four times the file's, is the corpus's
     "zeros-position.glb": "has neither a bufferView nor sparse values",
     "zeros-with-sparse.glb": "of zeros with no bufferView, over the limit",
     "sparse-without-values.glb": "sparse needs both indices and values",

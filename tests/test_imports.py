@@ -19,7 +19,7 @@ import extrutool
 from extrutool.demo import builtin
 
 #: The libraries that cost a command a noticeable start-up (numba alone is about 0.4 s).
-HEAVY = ("numba", "cv2", "OpenImageIO", "trimesh", "moderngl")
+HEAVY = ("numba", "cv2", "OpenImageIO", "trimesh", "moderngl", "DracoPy", "meshopt")
 
 
 def loaded_after(code: str, *args: str, watch: tuple[str, ...] = HEAVY) -> set[str]:

@@ -51,7 +51,14 @@ COMMANDS = {
         "extrutool.commands.demo",
         "Run the whole pipeline on the built-in assets.",
     ),
+    "gltf-transform": (
+        "extrutool.commands.gltf_transform",
+        "Run the gltf-transform CLI with extrutool's extension, which keeps the extrusion maps.",
+    ),
 }
+
+#: Commands that hand every word after their name to another program unparsed (its own --help too).
+PASS_THROUGH = {"gltf-transform"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -95,11 +102,18 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point; returns the exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(chosen_command(argv))
+    command = chosen_command(argv)
+    passed_on: list[str] | None = None
+    if command in PASS_THROUGH:  # argparse would take an option among them for one of its own
+        at = argv.index(command) + 1
+        argv, passed_on = argv[:at], argv[at:]
+    parser = build_parser(command)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_request:  # --help, --version, or a usage error already printed
         return int(exit_request.code or 0)
+    if passed_on is not None:
+        args.arguments = passed_on
     from extrutool.commands.arguments import limits_from
     from extrutool.core.limits import limits_in_effect
 
@@ -108,7 +122,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         warnings.showwarning = _show_warning
         try:
             with limits_in_effect(**limits_from(args)):
-                args.run(args)
+                status = args.run(args)  # None, or the exit status of a program it ran
         except ExtrutoolError as error:
             if str(error):
                 print(f"extrutool: error: {error}", file=sys.stderr)
@@ -122,7 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 1
         except KeyboardInterrupt:
             return 130
-    return 0
+    return 0 if status is None else int(status)
 
 
 if __name__ == "__main__":

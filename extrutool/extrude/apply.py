@@ -82,7 +82,12 @@ def asset_to_glb(asset: ExtrudedAsset) -> bytes:
     key = _contents_digest(asset)
     if key is not None and key in asset._encoded:
         return asset._encoded[key]
-    document = Document(copy.deepcopy(asset.document.gltf), bytearray(asset.document.blob), asset.document.origin)
+    document = Document(
+        copy.deepcopy(asset.document.gltf),
+        bytearray(asset.document.blob),
+        asset.document.origin,
+        source=asset.document.source,  # the input's JSON, for the objects attaching leaves as they were
+    )
     attach_extrusion(
         document,
         asset.extrusion_map,
@@ -172,7 +177,8 @@ def apply(
     names the materials to extrude (default: all, and primitives without a material, which get
     one with ``base_color``); with an atlas (:class:`~extrutool.baking.atlas.MapAtlas`) it maps each
     material's name to its tile. ``uv_set`` is the TEXCOORD set the map uses. ``unwrap`` (True,
-    or :class:`~extrutool.unwrap.options.UnwrapOptions`) first unwraps the mesh with xatlas
+    or :class:`~extrutool.unwrap.options.UnwrapOptions`) first unwraps the targeted primitives
+    (those ``materials`` chooses; the others keep their attributes) with xatlas
     (:func:`~extrutool.unwrap.unwrap.unwrap_document`) and uses the atlas.
     ``normal_map`` adds the fallback normal map for plain viewers (and TANGENT where missing).
     ``floor`` puts a floor at the extrusion depth, drawn where a ray meets no shape, so the shapes
@@ -201,8 +207,11 @@ def apply(
         unwrap = None
     elif unwrap is not None and not isinstance(unwrap, UnwrapOptions):
         raise UsageError(f"unwrap must be True, False or UnwrapOptions, got {type(unwrap).__name__}")
-    if unwrap is not None:
-        sets = {done.uv_set for done in unwrap_document(document, unwrap)}
+    if unwrap is not None:  # only the primitives the extrusion goes on: the others are not ours to change
+        targeted = {(mesh_index, number) for mesh_index, number, _ in targeted_primitives(document, materials)}
+        if not targeted:
+            raise UsageError("no triangle primitive uses the chosen material(s)", document.origin)
+        sets = {done.uv_set for done in unwrap_document(document, unwrap, only=targeted)}
         if len(sets) > 1:
             raise UsageError(
                 f"the atlas lands in different UV sets ({', '.join(sorted(sets))}) because the primitives have "

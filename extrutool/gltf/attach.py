@@ -4,8 +4,9 @@ Each targeted material gets the extrusion parameters in ``extras["extrutool"]`` 
 extras kept), the extrusion map as a texture, and the fallback for plain viewers: the shape as
 its alpha mask (when it has no base colour texture of its own, and no floor: a floor covers the
 whole surface, so the material stays opaque) and the baked normal map (when it has none), both
-repeated like the extrusion through ``KHR_texture_transform``. Primitives drawn with a targeted
-material get NORMAL and TANGENT when they lack them, since a normal map needs a tangent frame.
+repeated like the extrusion through ``KHR_texture_transform``. Each fallback image (and its
+sampler) is embedded only when some material uses it. Primitives drawn with a targeted material
+get NORMAL and TANGENT when they lack them, since a normal map needs a tangent frame.
 
 A material whose primitives' extrusion UV set is an atlas of charts that do not overlap (an
 unwrap's) also gets a chart map (:mod:`extrutool.baking.charts`), baked from all its targeted
@@ -19,6 +20,7 @@ import copy
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 import pygltflib
@@ -43,8 +45,17 @@ from extrutool.gltf.extras import (
     DEFAULT_ROUGHNESS,
     EXTRAS_KEY,
     ExtrusionMaterial,
+    material_from_extras,
 )
-from extrutool.gltf.fallback import FALLBACK_MARK, FALLBACK_NAMES, normal_map, shape_mask
+from extrutool.gltf.fallback import (
+    FALLBACK_MARK,
+    FALLBACK_NAMES,
+    FALLBACK_SLOT_FIELDS,
+    is_fallback_texture,
+    normal_map,
+    shape_mask,
+)
+from extrutool.gltf.identity import texel_digest
 from extrutool.gltf.mesh import vertex_normals
 
 
@@ -211,26 +222,40 @@ def attach_extrusion(
                 document.origin,
             )
 
-    for filters in ((LINEAR, LINEAR_MIPMAP_LINEAR), (NEAREST, NEAREST)):
-        gltf.samplers.append(pygltflib.Sampler(magFilter=filters[0], minFilter=filters[1], wrapS=REPEAT, wrapT=REPEAT))
-    smooth, exact = len(gltf.samplers) - 2, len(gltf.samplers) - 1
+    for index in targets:  # applying again: the previous map's fallbacks make way for this one's
+        _drop_fallbacks(document, index)
+    adds_material = bare_primitives and any(p.material is None for p in drawn)
+    # A fallback image goes in only where some target lacks a texture of its own in that slot: an
+    # image no material draws is bytes in every copy of the asset (and the validator's UNUSED_OBJECT).
+    chosen = [gltf.materials[index] for index in targets]
+    use_mask = images.mask is not None and (adds_material or any(_base_color_texture(m) is None for m in chosen))
+    use_normals = images.normals is not None and (adds_material or any(m.normalTexture is None for m in chosen))
+    smooth: int | None = None
+    if use_mask or use_normals:
+        gltf.samplers.append(
+            pygltflib.Sampler(magFilter=LINEAR, minFilter=LINEAR_MIPMAP_LINEAR, wrapS=REPEAT, wrapT=REPEAT)
+        )
+        smooth = len(gltf.samplers) - 1
+    gltf.samplers.append(pygltflib.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=REPEAT, wrapT=REPEAT))
+    exact = len(gltf.samplers) - 1
     map_texture = _texture(
         document, document.add_png(images.extrusion, "extrusion map", images.metadata), exact, "extrusion map"
     )
+    map_digest = texel_digest(images.extrusion)  # the link's identity: readers check it (identity.py)
     mask_texture = None
-    if images.mask is not None:
+    if use_mask:
         mask_name = FALLBACK_NAMES["mask"]
         mask_texture = _texture(
             document, document.add_png(images.mask, mask_name), smooth, mask_name, copy.deepcopy(FALLBACK_MARK)
         )
     normal_texture = None
-    if images.normals is not None:
+    if use_normals:
         normals_name = FALLBACK_NAMES["normals"]
         normal_texture = _texture(
             document, document.add_png(images.normals, normals_name), smooth, normals_name, copy.deepcopy(FALLBACK_MARK)
         )
 
-    if bare_primitives and any(p.material is None for p in drawn):
+    if adds_material:
         gltf.materials.append(
             pygltflib.Material(
                 name=name,
@@ -245,6 +270,7 @@ def attach_extrusion(
             if primitive.material is None:
                 primitive.material = new_index
     chart_textures: dict[int, int] = {}
+    chart_digests: dict[int, str] = {}
     if charts != "off":
         drawn_by_material: dict[int, list[tuple[str, pygltflib.Primitive]]] = {}
         for mesh_index, number, primitive in primitives:
@@ -261,6 +287,7 @@ def attach_extrusion(
             clamped = len(gltf.samplers) - 1
             for index, chart in sorted(chart_maps.items()):
                 chart_textures[index] = _texture(document, document.add_png(chart, "chart map"), clamped, "chart map")
+                chart_digests[index] = texel_digest(chart)
     with_our_normals: set[int] = set()
     for index, chosen_by in sorted(targets.items()):
         extrusion, transform = plan[chosen_by] if chosen_by in plan else plan[None]
@@ -272,32 +299,29 @@ def attach_extrusion(
             raise InputError(
                 f"material {label}: its extras are not a JSON object; cannot add extrutool's", document.origin
             )
-        target.extras = {
-            **target.extras,
-            EXTRAS_KEY: extrusion.to_extras(
-                map_texture_index=map_texture, chart_texture_index=chart_textures.get(index)
-            ),
-        }
+        fallbacks: dict[str, str] = {}
         pbr = target.pbrMetallicRoughness or pygltflib.PbrMetallicRoughness()
         target.pbrMetallicRoughness = pbr
-        if mask_texture is None:
+        if images.mask is None:
             pass  # a floor: every pixel of the surface is drawn, so plain viewers get no mask either
         elif pbr.baseColorTexture is None:
             pbr.baseColorTexture = _texture_info(document, pygltflib.TextureInfo, mask_texture, tex_coord, transform)
             target.alphaMode, target.alphaCutoff = "MASK", 0.5
+            fallbacks["baseColorTexture"] = texel_digest(images.mask)
         else:
             warnings.warn(
                 f"{document.origin}: material {label} keeps its base colour texture: plain viewers show no shape mask",
                 ExtrutoolWarning,
                 stacklevel=2,
             )
-        if normal_texture is None:
+        if images.normals is None:
             pass
         elif target.normalTexture is None:
             target.normalTexture = _texture_info(
                 document, pygltflib.NormalMaterialTexture, normal_texture, tex_coord, transform
             )
             with_our_normals.add(index)
+            fallbacks["normalTexture"] = texel_digest(images.normals)
         else:
             warnings.warn(
                 f"{document.origin}: material {label} keeps its own normal map instead of the shapes' relief",
@@ -306,10 +330,58 @@ def attach_extrusion(
             )
         if double_sided:
             target.doubleSided = True
+        # The fallbacks' digests too: a tool that drops the textures' marks keeps their texels.
+        target.extras = {
+            **target.extras,
+            EXTRAS_KEY: extrusion.to_extras(
+                map_texture_index=map_texture,
+                chart_texture_index=chart_textures.get(index),
+                map_digest=map_digest,
+                chart_digest=chart_digests.get(index),
+                fallbacks=fallbacks,
+            ),
+        }
     for mesh_index, number, primitive in primitives:
         if primitive.material in with_our_normals:
             _add_frame(document, primitive, f"{gltf.meshes[mesh_index].name or mesh_index}/{number}", tex_coord)
     return Attached(tuple(sorted(targets)), map_texture, chart_textures)
+
+
+def _drop_fallbacks(document: Document, index: int) -> None:
+    """Remove from material ``index`` the fallback textures an earlier ``apply`` gave it (with the
+    MASK alpha mode the shape mask brought): they show the earlier map's shapes. (Their images
+    stay in the document, unused, as the earlier map does.)"""
+    material = document.gltf.materials[index]
+    parsed = material_from_extras(material.extras, document.origin, material.name or f"#{index}")
+    digests = {} if parsed is None else parsed.fallbacks
+    textures = document.gltf.textures
+    for slot, info in (("base_color", _base_color_texture(material)), ("normal", material.normalTexture)):
+        if info is None or not isinstance(info.index, int) or not 0 <= info.index < len(textures):
+            continue
+        texture = textures[info.index]
+        expected = digests.get(FALLBACK_SLOT_FIELDS[slot])
+        if not is_fallback_texture(
+            slot, texture.name, texture.extras, expected_digest=expected, digest=partial(_digest, document, info.index)
+        ):
+            continue
+        if slot == "normal":
+            material.normalTexture = None
+        else:
+            material.pbrMetallicRoughness.baseColorTexture = None
+            if material.alphaMode == "MASK":
+                material.alphaMode, material.alphaCutoff = "OPAQUE", None
+
+
+def _digest(document: Document, texture: int) -> str | None:
+    try:
+        return texel_digest(document.reader().texture_pixels(texture))
+    except InputError:
+        return None  # not a fallback extrutool wrote: those decode
+
+
+def _base_color_texture(material: pygltflib.Material) -> pygltflib.TextureInfo | None:
+    pbr = material.pbrMetallicRoughness
+    return None if pbr is None else pbr.baseColorTexture
 
 
 def _chart_maps(

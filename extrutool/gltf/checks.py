@@ -6,10 +6,30 @@ import pygltflib
 
 from extrutool.core import limits
 from extrutool.core.images import check_image_bytes
-from extrutool.gltf.constants import TRIANGLE_MODES
+from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS, TRIANGLE_MODES, UNSUPPORTED_EXTENSION_ADVICE
 from extrutool.gltf.extras import material_from_extras
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
 from extrutool.gltf.reader import GltfReader
+
+
+def unsupported_extensions_problem(gltf: pygltflib.GLTF2, carried: frozenset[str] = frozenset()) -> str | None:
+    """What is wrong with an asset that requires extensions extrutool's readers do not read
+    (``carried``: ones the caller passes through unread), with what to do; None when none."""
+    unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS - carried)
+    if not unsupported:
+        return None
+    advice = [UNSUPPORTED_EXTENSION_ADVICE[name] for name in unsupported if name in UNSUPPORTED_EXTENSION_ADVICE]
+    if len(advice) < len(unsupported):
+        readable = ", ".join(sorted(SUPPORTED_REQUIRED_EXTENSIONS | carried))
+        advice.append(f"extrutool reads assets requiring only {readable}")
+    return f"asset requires unsupported extension(s): {', '.join(unsupported)} ({'; '.join(advice)})"
+
+
+def check_required_extensions(reader: GltfReader, carried: frozenset[str] = frozenset()) -> None:
+    """Refuse an asset requiring extensions extrutool does not read (:func:`unsupported_extensions_problem`)."""
+    problem = unsupported_extensions_problem(reader.gltf, carried)
+    if problem:
+        raise reader.fail(problem)
 
 
 def check_triangle_budget(reader: GltfReader, primitives: list[pygltflib.Primitive]) -> None:

@@ -12,7 +12,9 @@ has replaced is :mod:`extrutool.gltf.prune`.
 
 from __future__ import annotations
 
+import json
 import os
+import struct
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,14 +26,16 @@ from extrutool._version import __version__
 from extrutool.core.errors import InputError, UsageError
 from extrutool.core.fileio import readable_file, write_bytes_atomic
 from extrutool.core.images import encode_image
-from extrutool.gltf.checks import check_asset_input
+from extrutool.gltf.checks import check_asset_input, unsupported_extensions_problem
+from extrutool.gltf.compression import decompressed
 from extrutool.gltf.constants import (
     ARRAY_BUFFER,
+    CARRIED_REQUIRED_EXTENSIONS,
     COMPONENT_DTYPES,
     GLTF_SUFFIXES,
-    SUPPORTED_REQUIRED_EXTENSIONS,
     TRIANGLE_MODES,
 )
+from extrutool.gltf.links import repair_map_links
 from extrutool.gltf.reader import GltfReader, read_gltf_file
 
 MESH_FILE_SUFFIXES = (".obj", ".ply", ".stl")
@@ -50,6 +54,9 @@ class Document:
     blob: bytearray
     origin: Path
     _reader: GltfReader | None = field(default=None, repr=False)
+    #: The input's own JSON (None for documents made in memory): :meth:`to_glb` writes back,
+    #: exactly as they were, the objects no step has changed.
+    source: InputJson | None = field(default=None, repr=False)
 
     def reader(self) -> GltfReader:
         """Bounds-checked reads of the current contents."""
@@ -132,30 +139,127 @@ class Document:
             self.gltf.extensionsRequired.append(name)
 
     def to_glb(self) -> bytes:
-        """The document as one binary glTF file."""
+        """The document as one binary glTF file. Objects no step has changed (materials,
+        textures, images, nodes, ...) are written as the input had them, not rewritten with
+        pygltflib's explicit defaults; the input's generator is kept, with extrutool's appended."""
         self.blob.extend(b"\0" * (-len(self.blob) % 4))
         self.gltf.buffers = [pygltflib.Buffer(byteLength=len(self.blob))]
-        self.gltf.asset.generator = _generator(self.gltf.asset.generator)
         for accessor in self.gltf.accessors:
             if accessor.bufferView is None:
                 accessor.byteOffset = None  # pygltflib's default 0 is invalid without a bufferView
         for name in ("extensionsUsed", "extensionsRequired"):
             if not getattr(self.gltf, name):
                 setattr(self.gltf, name, [])
-        self.gltf.set_binary_blob(bytes(self.blob))
+        written = json.loads(self.gltf.gltf_to_json())
+        if self.source is not None:
+            self.source.restore_unchanged(written)
+        written["asset"]["generator"] = _generator(self._input_generator())
         self._reader = None
-        return b"".join(self.gltf.save_to_bytes())
+        return _glb(written, bytes(self.blob))
+
+    def _input_generator(self) -> str | None:
+        generator = self.gltf.asset.generator
+        given = None if self.source is None else self.source.generator
+        if generator == _PYGLTFLIB_GENERATOR and given != generator:
+            return None  # pygltflib's stand-in for an asset that named no generator
+        return generator
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         """Write the document to ``path`` (.glb) atomically."""
         return write_bytes_atomic(path, self.to_glb())
 
 
+#: What pygltflib puts in ``asset.generator`` when an asset gives none.
+_PYGLTFLIB_GENERATOR = pygltflib.Asset().generator
+
+#: The top-level arrays whose objects no step renumbers: an object at the same index that
+#: pygltflib reads the same as the input's is the input's object. (Accessors and bufferViews are
+#: renumbered by pruning, and every bufferView moves into the one buffer.)
+_KEPT_ARRAYS = (
+    "materials",
+    "textures",
+    "samplers",
+    "images",
+    "nodes",
+    "meshes",
+    "scenes",
+    "cameras",
+    "skins",
+    "animations",
+)
+
+
+@dataclass(frozen=True)
+class InputJson:
+    """An input's objects of :data:`_KEPT_ARRAYS` twice: as its file has them, and as pygltflib
+    wrote them just after reading them (its explicit defaults spelled out, "alphaMode": "OPAQUE",
+    "doubleSided": false, ...); and its generator."""
+
+    given: dict[str, list]
+    as_read: dict[str, list]
+    generator: str | None
+
+    def restore_unchanged(self, written: dict) -> None:
+        """Put the file's own JSON back into ``written`` (pygltflib's JSON of the document) for
+        every object that is unchanged: pygltflib writes it as it wrote the object just read.
+        Only what pygltflib cannot tell apart (defaults spelled out or left out, properties it
+        drops) comes from the file."""
+        for name, originals in self.given.items():
+            current, read = written.get(name), self.as_read.get(name)
+            if not isinstance(current, list) or not isinstance(read, list) or len(read) != len(originals):
+                continue
+            for index, (original, normalised) in enumerate(zip(originals, read, strict=True)):
+                if index < len(current) and current[index] == normalised:
+                    current[index] = original
+
+
+def _input_json(path: Path, gltf: pygltflib.GLTF2) -> InputJson | None:
+    """The :class:`InputJson` of the .glb or .gltf file at ``path``, already read and checked
+    once as ``gltf`` (which no step has changed yet); None if the file no longer reads."""
+    try:
+        with path.open("rb") as stream:
+            head = stream.read(20)
+            binary = head[:4] == b"glTF"  # then the JSON chunk's length, and the chunk
+            data = stream.read(struct.unpack_from("<I", head, 12)[0]) if binary else head + stream.read()
+        found = json.loads(data.decode("utf-8"))
+    except (OSError, ValueError, struct.error):
+        return None
+    if not isinstance(found, dict):
+        return None
+    given = {name: found[name] for name in _KEPT_ARRAYS if isinstance(found.get(name), list) and found[name]}
+    # Only the kept arrays, written as to_glb writes the whole document (pygltflib's parse of the
+    # JSON again would take ten times as long as this).
+    kept = pygltflib.GLTF2(asset=pygltflib.Asset(version="2.0"), **{name: getattr(gltf, name) or [] for name in given})
+    as_read = json.loads(kept.gltf_to_json())
+    asset = found.get("asset")
+    generator = asset.get("generator") if isinstance(asset, dict) else None
+    return InputJson(given, as_read, generator if isinstance(generator, str) else None)
+
+
+def _glb(document: dict, blob: bytes) -> bytes:
+    """A binary glTF file: the JSON chunk (padded with spaces) and the BIN chunk (blob, 4-byte aligned)."""
+    text = json.dumps(document, separators=(",", ":"), allow_nan=False).encode("utf-8")
+    text += b" " * (-len(text) % 4)
+    blob += b"\0" * (-len(blob) % 4)
+    length = 12 + 8 + len(text) + 8 + len(blob)
+    return b"".join(
+        (
+            struct.pack("<4sII", b"glTF", 2, length),
+            struct.pack("<I4s", len(text), b"JSON"),
+            text,
+            struct.pack("<I4s", len(blob), b"BIN\0"),
+            blob,
+        )
+    )
+
+
 def _generator(previous: str | None) -> str:
+    """extrutool's name appended to the input's generator ("Blender I/O ...; extrutool X"), in
+    place of an earlier extrutool's rather than after it."""
     mine = f"extrutool {__version__}"
-    if not previous or previous.startswith("extrutool"):
-        return mine
-    return f"{previous}; {mine}"
+    kept = [entry.strip() for entry in (previous or "").split(";")]
+    kept = [entry for entry in kept if entry and not entry.startswith("extrutool")]
+    return "; ".join([*kept, mine])
 
 
 def empty_document(origin: str | os.PathLike[str] = "asset.glb") -> Document:
@@ -178,6 +282,8 @@ def _mime(data: bytes) -> str:
         return "image/jpeg"
     if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
         return "image/webp"
+    if data[:12] == b"\xabKTX 20\xbb\r\n\x1a\n":
+        return "image/ktx2"
     return "application/octet-stream"
 
 
@@ -187,6 +293,9 @@ def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Do
         raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", origin)
     reader = GltfReader(gltf, origin, blob)
     check_asset_input(reader)
+    if (plain := decompressed(reader)) is not None:  # Draco or meshopt: written back decoded
+        gltf, blob = plain
+        reader = GltfReader(gltf, origin, blob)
     image_data = [reader.image_bytes(index) for index in range(len(gltf.images or []))]
     views = [reader.view_bytes(index)[0] for index in range(len(gltf.bufferViews or []))]
     # Views may overlap, but each is copied into the new buffer: views covering their buffers many
@@ -219,14 +328,19 @@ def load_document(path: str | os.PathLike[str]) -> Document:
         raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(INPUT_SUFFIXES)}", p)
     if suffix in GLTF_SUFFIXES:
         gltf, blob = read_gltf_file(p)
-        unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
-        if unsupported:
-            raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
+        # Images in formats extrutool cannot decode are carried into the output as they are.
+        problem = unsupported_extensions_problem(gltf, carried=CARRIED_REQUIRED_EXTENSIONS)
+        if problem:
+            raise InputError(problem, p)
     else:
         from extrutool.gltf.mesh_files import mesh_file_document  # it imports this module
 
         return mesh_file_document(p, suffix)
-    return _consolidated(gltf, blob, p)
+    source = _input_json(p, gltf)  # before _consolidated changes gltf
+    document = _consolidated(gltf, blob, p)
+    document.source = source
+    repair_map_links(document)  # before any step: the links it writes back must be sound
+    return document
 
 
 def triangle_primitives(document: Document) -> list[tuple[int, int, pygltflib.Primitive]]:

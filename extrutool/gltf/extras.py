@@ -9,14 +9,19 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from extrutool.baking.extrusion_map import DISTANCE_METHODS
 from extrutool.core.errors import InputError, UsageError
 from extrutool.core.march import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
+from extrutool.gltf.identity import DIGEST_ALGORITHM, is_digest
 
 EXTRAS_KEY = "extrutool"
+#: The material fields ``apply`` may fill with a fallback texture for plain viewers, as the
+#: ``fallbacks`` object of the extras names them.
+FALLBACK_FIELDS = ("baseColorTexture", "normalTexture")
 #: Version 1; version 2 adds ``mapRegion`` (a tile of an atlas texture); version 3 adds ``floor``
 #: and ``chartMap``. Each is written only by materials that use what it adds, so assets without
 #: atlases, floors and chart maps stay readable by older readers.
@@ -62,16 +67,27 @@ class ExtrusionMaterial:
         if problem:
             raise UsageError(problem)
 
-    def to_extras(self, map_texture_index: int, chart_texture_index: int | None = None) -> dict[str, Any]:
+    def to_extras(
+        self,
+        map_texture_index: int,
+        chart_texture_index: int | None = None,
+        *,
+        map_digest: str | None = None,
+        chart_digest: str | None = None,
+        fallbacks: Mapping[str, str] | None = None,
+    ) -> dict[str, Any]:
         """The JSON object stored under ``extras["extrutool"]``, in the oldest schema version
-        that holds it; ``chart_texture_index`` is the material's chart map, if it has one."""
+        that holds it; ``chart_texture_index`` is the material's chart map, if it has one. The
+        digests (:func:`~extrutool.gltf.identity.texel_digest` of each texture's texels) are the
+        maps' identity, which readers check the indices against; ``fallbacks`` names, by
+        material field (:data:`FALLBACK_FIELDS`), the digest of each fallback texture given."""
         if self.floor or chart_texture_index is not None:
             version = FLOOR_SCHEMA_VERSION
         else:
             version = SCHEMA_VERSION if self.map_region is None else ATLAS_SCHEMA_VERSION
         extras: dict[str, Any] = {
             "version": version,
-            "extrusionMap": {"index": map_texture_index, "texCoord": self.tex_coord},
+            "extrusionMap": _link(map_texture_index, map_digest, texCoord=self.tex_coord),
             "depth": float(self.depth),
             "maxDistance": float(self.max_distance),
             "mapSize": [int(self.map_size[0]), int(self.map_size[1])],
@@ -81,13 +97,20 @@ class ExtrusionMaterial:
             "maxSteps": int(self.max_steps),
             "outward": float(self.outward),
         }
+        if fallbacks:
+            extras["fallbacks"] = {field: fallbacks[field] for field in FALLBACK_FIELDS if field in fallbacks}
         if self.map_region is not None:
             extras["mapRegion"] = [int(v) for v in self.map_region]
         if version == FLOOR_SCHEMA_VERSION:
             extras["floor"] = bool(self.floor)
             if chart_texture_index is not None:
-                extras["chartMap"] = {"index": int(chart_texture_index)}
+                extras["chartMap"] = _link(chart_texture_index, chart_digest)
         return extras
+
+
+def _link(index: int, digest: str | None, **fields: Any) -> dict[str, Any]:
+    link = {"index": int(index), **fields}
+    return link if digest is None else {**link, "digest": digest}
 
 
 class MaterialExtras(NamedTuple):
@@ -96,6 +119,12 @@ class MaterialExtras(NamedTuple):
     material: ExtrusionMaterial
     map_texture: int  # the extrusion map's glTF texture index
     chart_texture: int | None = None  # the chart map's (schema version 3), if the material has one
+    #: The maps' identity (``sha256:...`` of their texels); None in assets written before it.
+    map_digest: str | None = None
+    chart_digest: str | None = None
+    #: Material field (``baseColorTexture``, ``normalTexture``) -> digest of the fallback texture
+    #: ``apply`` put there, so readers know it even where another tool dropped its mark.
+    fallbacks: Mapping[str, str] = {}
 
 
 def _check(material: ExtrusionMaterial) -> str | None:
@@ -160,7 +189,7 @@ def material_from_extras(
             raise fail(f"mapRegion must be [x, y, width, height] in texels (schema version {version})")
     elif region is not None:
         raise fail("mapRegion needs schema version 2 or later")
-    chart_texture = None
+    chart_texture = chart_digest = None
     if version == FLOOR_SCHEMA_VERSION:
         if "floor" not in data:
             raise fail("missing field floor (schema version 3)")
@@ -171,6 +200,7 @@ def material_from_extras(
             if not isinstance(chart, dict) or not _is_index(chart.get("index")):
                 raise fail("chartMap.index must be a texture index")
             chart_texture = int(chart["index"])
+            chart_digest = _digest(chart, "chartMap", fail)
     else:
         for key in ("floor", "chartMap"):
             if key in data:
@@ -192,6 +222,7 @@ def material_from_extras(
     texture = data["extrusionMap"]
     if not isinstance(texture, dict) or not _is_index(texture.get("index")):
         raise fail("extrusionMap.index must be a texture index")
+    map_digest = _digest(texture, "extrusionMap", fail)
     tex_coord = texture.get("texCoord", 0)
     if not _is_index(tex_coord):
         raise fail("extrusionMap.texCoord must be a non-negative integer")
@@ -223,7 +254,24 @@ def material_from_extras(
         )
     except UsageError as error:
         raise fail(error.message) from None
-    return MaterialExtras(material, int(texture["index"]), chart_texture)
+    return MaterialExtras(
+        material, int(texture["index"]), chart_texture, map_digest, chart_digest, _fallbacks(data, fail)
+    )
+
+
+def _fallbacks(data: dict, fail: Callable[[str], InputError]) -> dict[str, str]:
+    given = data.get("fallbacks", {})
+    if not isinstance(given, dict) or not all(field in FALLBACK_FIELDS and is_digest(v) for field, v in given.items()):
+        raise fail(f"fallbacks must map {' or '.join(FALLBACK_FIELDS)} to a '{DIGEST_ALGORITHM}:' digest")
+    return dict(given)
+
+
+def _digest(link: dict, field: str, fail: Callable[[str], InputError]) -> str | None:
+    if "digest" not in link:
+        return None  # written before links carried the map's identity: the index is trusted
+    if not is_digest(link["digest"]):
+        raise fail(f"{field}.digest must be '{DIGEST_ALGORITHM}:' and 64 lowercase hex digits")
+    return link["digest"]
 
 
 def _is_index(value: object) -> bool:

@@ -8,9 +8,12 @@ convention: tangent space, +X along +u, +Y up the image (towards -v), +Z out of 
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from extrutool.baking.extrusion_map import ExtrusionMap
+from extrutool.gltf.extras import FALLBACK_FIELDS
 
 DEFAULT_BEVEL_TEXELS = 4.0
 
@@ -22,12 +25,28 @@ FALLBACK_NAMES = {"mask": "shape mask", "normals": "shape normals"}
 FALLBACK_MARK = {"extrutool": {"fallback": True}}
 
 
-def is_fallback_texture(slot: str, name: object, extras: object) -> bool:
+#: The material slots a fallback texture fills, and their field in the extras' ``fallbacks``.
+FALLBACK_SLOT_FIELDS = dict(zip(("base_color", "normal"), FALLBACK_FIELDS, strict=True))
+
+
+def is_fallback_texture(
+    slot: str,
+    name: object,
+    extras: object,
+    *,
+    expected_digest: str | None = None,
+    digest: Callable[[], str | None] | None = None,
+) -> bool:
     """Whether a texture (its ``name`` and ``extras``) in a material's ``slot`` is one of
-    extrutool's fallback textures: marked so, or, as assets written before the mark have them,
-    named as the fallback of that slot and carrying no extras."""
+    extrutool's fallback textures: marked so; or its texels have the digest the material's
+    extras give for that slot (``expected_digest``; ``digest`` computes the texture's, called
+    only then), which holds where a tool that knows nothing of extrutool dropped the mark; or,
+    as assets written before the mark have them, named as the fallback of that slot and
+    carrying no extras."""
     ours = extras.get("extrutool") if isinstance(extras, dict) else None
     if isinstance(ours, dict) and ours.get("fallback") is True:
+        return True
+    if expected_digest is not None and digest is not None and digest() == expected_digest:
         return True
     legacy = {"base_color": FALLBACK_NAMES["mask"], "normal": FALLBACK_NAMES["normals"]}
     return not extras and legacy.get(slot) == name

@@ -30,7 +30,7 @@ from extrutool.gltf.constants import (
     TEXTURE_TRANSFORM,
     WRAP_MODES,
 )
-from extrutool.gltf.reader import finite_numbers
+from extrutool.gltf.reader import finite_numbers, texture_image
 
 IDENTITY_UV_TRANSFORM = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0)
 
@@ -126,7 +126,7 @@ def read_material(
 
     Values outside the specification's ranges are one :class:`InputError` naming the material
     and the field. A slot whose texture has no ``source`` (only an image extrutool cannot
-    decode, such as ``KHR_texture_basisu`` or ``EXT_texture_webp``) is dropped with one
+    decode, such as ``KHR_texture_basisu``) is dropped with one
     :class:`ExtrutoolWarning`: the rest of the material still draws. The extrutool extras are
     read by :func:`extrutool.gltf.extras.material_from_extras`, not here."""
     where = material_label(material, index)
@@ -217,12 +217,12 @@ def _texture_ref(
     tex_coord = _tex_coord(info.texCoord, f"{field}.texCoord", fail)
     transform, override = _texture_transform(info.extensions, f"{field}.extensions.{TEXTURE_TRANSFORM}", fail)
     texture = textures[texture_index]
-    if texture.source is None:
+    if texture_image(texture) is None:
         others = sorted(texture.extensions) if isinstance(texture.extensions, dict) else []
         images = f"only {', '.join(others)} images" if others else "no image"
         warnings.warn(
             f"{origin}: {where}: {field} uses texture {texture_index}, which has {images}; extrutool decodes "
-            "PNG and JPEG, so the preview draws the material without it",
+            "PNG, JPEG and WebP, so the preview draws the material without it",
             ExtrutoolWarning,
             stacklevel=3,
         )

@@ -176,13 +176,17 @@ def unit_tangents(tangents: np.ndarray, normals: np.ndarray) -> np.ndarray:
 
 
 def load_mesh(path: str | os.PathLike[str]) -> list[SurfaceMesh]:
-    """Read a .glb, .gltf or .obj file with TEXCOORD_0 into world-space meshes (one per node)."""
+    """Read a .glb, .gltf or .obj file with TEXCOORD_0 into world-space meshes (one per node).
+    A glTF with Draco or meshopt compression is read by extrutool's checked reader, which
+    decodes it within the input limits (trimesh reads no meshopt, and Draco unchecked)."""
     import trimesh
 
     p = readable_file(path)
     suffix = p.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(MESH_SUFFIXES)}", p)
+    if suffix != ".obj" and (decoded := _compressed_gltf_meshes(p)) is not None:
+        return decoded
     scene = load_trimesh_scene(p)
     meshes: list[SurfaceMesh] = []
     for node in scene.graph.nodes_geometry:
@@ -193,6 +197,39 @@ def load_mesh(path: str | os.PathLike[str]) -> list[SurfaceMesh]:
         meshes.append(_from_trimesh(geometry, np.asarray(matrix, np.float64), str(node), p))
     if not meshes:
         raise InputError("mesh has no triangles", p)
+    return meshes
+
+
+def _compressed_gltf_meshes(path: Path) -> list[SurfaceMesh] | None:
+    """A compressed glTF's triangle primitives in world space, as :func:`load_mesh` gives them
+    (one per primitive of each node, TEXCOORD_0 required); None for an uncompressed one."""
+    from extrutool.gltf.checks import check_triangle_budget  # they import this module
+    from extrutool.gltf.compression import uses_compression
+    from extrutool.gltf.constants import TRIANGLE_MODES
+    from extrutool.gltf.nodes import primitive_mesh, scene_nodes
+    from extrutool.gltf.reader import GltfReader, read_gltf_file
+
+    gltf, blob = read_gltf_file(path)
+    if not uses_compression(gltf):
+        return None
+    reader = GltfReader(gltf, path, blob)
+    placed = [
+        (reader.item(gltf.meshes, node.mesh, "mesh"), matrix)
+        for _, node, matrix in scene_nodes(reader)
+        if node.mesh is not None
+    ]
+    check_triangle_budget(reader, [primitive for mesh, _ in placed for primitive in mesh.primitives])
+    meshes = []
+    for mesh, matrix in placed:
+        for number, primitive in enumerate(mesh.primitives):
+            if primitive.mode not in TRIANGLE_MODES:
+                continue
+            name = f"{mesh.name or gltf.meshes.index(mesh)}/{number}"
+            if primitive.attributes is None or primitive.attributes.TEXCOORD_0 is None:
+                raise InputError(f"mesh {name!r} has no texture coordinates (TEXCOORD_0); unwrap it first", path)
+            meshes.append(primitive_mesh(reader, primitive, None, name).transformed(matrix))
+    if not meshes:
+        raise InputError("mesh has no triangles", path)
     return meshes
 
 

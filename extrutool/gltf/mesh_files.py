@@ -1,18 +1,21 @@
 """OBJ, PLY and STL files as :class:`~extrutool.gltf.document.Document`: read through trimesh,
-with an OBJ's MTL materials (diffuse colour and texture) carried over and nothing invented.
+with an OBJ's MTL materials (diffuse colour and texture) carried over and nothing invented. A
+PNG or JPEG texture is carried as the file's own bytes, not re-encoded from trimesh's decoding.
 
 Imported by ``load_document`` only when it is given such a file: a glTF input never loads it.
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pygltflib
 
 from extrutool.core.errors import InputError
-from extrutool.core.images import check_image_header
+from extrutool.core.fileio import check_file_size
+from extrutool.core.images import check_image_bytes, check_image_header
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import Document, empty_document
 from extrutool.gltf.mesh import checked_arrays, decode_mesh_text, given_normals, load_trimesh_scene, vertex_normals
@@ -33,6 +36,7 @@ def mesh_file_document(path: Path, suffix: str) -> Document:
     document = empty_document(path)
     gltf = document.gltf
     materials: dict[int, int] = {}
+    carried: dict[Path, int] = {}  # texture file -> image: materials sharing a texture share its bytes
     for node_name in scene.graph.nodes_geometry:
         matrix, geometry_name = scene.graph[node_name]
         geometry = scene.geometry[geometry_name]
@@ -69,7 +73,7 @@ def mesh_file_document(path: Path, suffix: str) -> Document:
         if has_mtl and material is not None:
             key = id(material)
             if key not in materials:
-                materials[key] = _obj_material(document, material, "map_Kd" in _mtl_text(path, text))
+                materials[key] = _obj_material(document, material, "map_Kd" in _mtl_text(path, text), path, carried)
             primitive.material = materials[key]
         gltf.meshes.append(pygltflib.Mesh(name=str(geometry_name), primitives=[primitive]))
         node = pygltflib.Node(mesh=len(gltf.meshes) - 1, name=str(node_name))
@@ -88,14 +92,31 @@ def _check_obj_textures(path: Path) -> None:
     each one's header first, against the image limits. Files outside the OBJ's folder are not
     looked at (trimesh does not load them either)."""
     text = decode_mesh_text(path.read_bytes()[:1_000_000])
-    folder = path.parent.resolve()
     for line in _mtl_text(path, text).splitlines():
         words = line.split()
         if not words or not words[0].lower().startswith("map_") or len(words) < 2:
             continue
-        texture = (folder / words[-1]).resolve()
-        if folder in texture.parents and texture.is_file():
-            check_image_header(texture, path, f"texture {words[-1]!r}")
+        # trimesh reads map_Kd's whole rest of the line as the name (spaces and all); the last word
+        # is the name after options such as "-s 1 1 1".
+        for name in {line.strip()[len(words[0]) :].strip(), words[-1]}:
+            texture = _texture_file(path, name)
+            if texture is not None:
+                check_image_header(texture, path, f"texture {name!r}")
+
+
+def _texture_file(path: Path, name: str) -> Path | None:
+    """The file trimesh's resolver reads for the texture ``name`` of an OBJ at ``path``, when that
+    is a file inside the OBJ's folder: the name, without a leading slash, or its last part."""
+    folder = path.parent.resolve()
+    for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
+        if not candidate.strip():
+            continue
+        texture = (folder / candidate.strip()).resolve()
+        if folder not in texture.parents:
+            continue  # trimesh refuses names that leave the folder, and tries the next
+        if texture.exists():  # trimesh takes the first that exists, and fails if it is no file
+            return texture if texture.is_file() else None
+    return None
 
 
 def _mtl_text(path: Path, obj_text: str) -> str:
@@ -108,7 +129,7 @@ def _mtl_text(path: Path, obj_text: str) -> str:
     return "\n".join(texts)
 
 
-def _obj_material(document: Document, material: object, textured: bool) -> int:
+def _obj_material(document: Document, material: object, textured: bool, path: Path, carried: dict[Path, int]) -> int:
     """A glTF material from an OBJ (MTL) material: diffuse colour, and its texture if it has one."""
     diffuse = np.asarray(getattr(material, "diffuse", (204, 204, 204, 255)), np.float64).reshape(-1)[:4]
     factor = (diffuse / 255.0 if diffuse.max() > 1.0 else diffuse).clip(0.0, 1.0).tolist()
@@ -117,9 +138,35 @@ def _obj_material(document: Document, material: object, textured: bool) -> int:
     image = getattr(material, "image", None)
     if textured and image is not None:
         pbr.baseColorFactor = [1.0, 1.0, 1.0, factor[3]]
-        document.gltf.textures.append(
-            pygltflib.Texture(source=document.add_png(np.asarray(image.convert("RGBA")), "diffuse"))
-        )
+        source = _carried_texture(document, path, getattr(image, "info", {}).get("file_path"), carried)
+        if source is None:  # a format glTF cannot hold (TGA, BMP, ...): trimesh's pixels, as PNG
+            source = document.add_png(np.asarray(image.convert("RGBA")), "diffuse")
+        document.gltf.textures.append(pygltflib.Texture(source=source))
         pbr.baseColorTexture = pygltflib.TextureInfo(index=len(document.gltf.textures) - 1)
     document.gltf.materials.append(pygltflib.Material(name=getattr(material, "name", None), pbrMetallicRoughness=pbr))
     return len(document.gltf.materials) - 1
+
+
+#: The image formats glTF's core holds, by their first bytes: carried as they are.
+_CORE_IMAGE_TYPES = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"\xff\xd8\xff", "image/jpeg"))
+
+
+def _carried_texture(document: Document, path: Path, name: object, carried: dict[Path, int]) -> int | None:
+    """The texture file trimesh decoded (``name`` as the MTL gives it) as an image holding the
+    file's own bytes, checked as every carried image is (file size, header within the image
+    limits), and made once per file (``carried``); None when it is in a format glTF's core does
+    not hold, or cannot be found again."""
+    texture = _texture_file(path, name) if isinstance(name, str) else None
+    if texture is None:
+        return None
+    if texture in carried:
+        return carried[texture]
+    check_file_size(texture, path, f"texture {name!r}")
+    data = texture.read_bytes()
+    mime = next((mime for magic, mime in _CORE_IMAGE_TYPES if data.startswith(magic)), None)
+    if mime is None:
+        return None
+    check_image_bytes(data, path, f"texture {name!r}")  # the bytes carried, not the file read earlier
+    document.gltf.images.append(pygltflib.Image(bufferView=document.add_view(data), mimeType=mime, name="diffuse"))
+    carried[texture] = len(document.gltf.images) - 1
+    return carried[texture]

@@ -8,6 +8,7 @@ import numpy as np
 import pygltflib
 
 from extrutool.core.errors import InputError
+from extrutool.gltf.compression import decode_draco
 from extrutool.gltf.constants import COLOR_COMPONENT_TYPES, FLOAT_COMPONENT, INDEX_COMPONENT_TYPES
 from extrutool.gltf.extras import ExtrusionMaterial
 from extrutool.gltf.materials import MAX_UV_SETS
@@ -82,10 +83,12 @@ def primitive_mesh(
     """A primitive's geometry, checked: POSITION, indices, NORMAL, the extrusion's UV set (as
     ``uvs``), and what its glTF material reads: TEXCOORD_0 up to TEXCOORD_3 (the first missing
     set ends them), COLOR_0 and TANGENT. JOINTS_0, WEIGHTS_0 and morph targets are not read:
-    the preview draws the bind pose."""
+    the preview draws the bind pose. A Draco-compressed primitive is decoded first (its
+    accessors' counts were checked against the limits by the caller's triangle budget)."""
     attributes = primitive.attributes
     if attributes is None or attributes.POSITION is None:
         raise reader.fail(f"primitive {name} has no POSITION")
+    decode_draco(reader, primitive, name)
     positions = reader.accessor(attributes.POSITION, ("VEC3",)).astype(np.float32)
     count = len(positions)
     if primitive.indices is not None:

@@ -8,29 +8,8 @@ from typing import Any
 
 import pygltflib
 
-from extrutool.gltf.constants import MESH_QUANTIZATION, TEXTURE_TRANSFORM
+from extrutool.gltf.constants import VIEW_FREE_EXTENSIONS
 from extrutool.gltf.document import Document, attribute_names
-
-#: Extensions known to reference no accessors or bufferViews: pruning is safe alongside them.
-_PRUNE_SAFE_EXTENSIONS = frozenset(
-    {
-        TEXTURE_TRANSFORM,
-        "KHR_materials_unlit",
-        "KHR_materials_emissive_strength",
-        "KHR_materials_ior",
-        "KHR_materials_specular",
-        "KHR_materials_clearcoat",
-        "KHR_materials_sheen",
-        "KHR_materials_transmission",
-        "KHR_materials_volume",
-        "KHR_materials_iridescence",
-        "KHR_materials_anisotropy",
-        "KHR_lights_punctual",
-        MESH_QUANTIZATION,
-        "KHR_texture_basisu",
-        "EXT_texture_webp",
-    }
-)
 
 
 def _accessor_references(gltf: pygltflib.GLTF2) -> Iterator[tuple[Any, str]]:
@@ -69,7 +48,7 @@ def prune(document: Document, candidates: set[int]) -> bool:
     bufferViews, and compact the binary buffer. Skipped (returns False) when the document uses
     an extension that might refer to accessors in ways this does not know."""
     gltf = document.gltf
-    if set(gltf.extensionsUsed or []) - _PRUNE_SAFE_EXTENSIONS:
+    if set(gltf.extensionsUsed or []) - VIEW_FREE_EXTENSIONS:
         return False
     used = {_get(owner, key) for owner, key in _accessor_references(gltf)}
     kept = [index for index in range(len(gltf.accessors)) if index in used or index not in candidates]

@@ -19,10 +19,9 @@ from extrutool.core import limits
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import check_file_size, misnamed, readable_file
 from extrutool.core.images import decode_image_bytes
-from extrutool.gltf.constants import COMPONENT_DTYPES
+from extrutool.gltf.compression import decode_meshopt_view, is_fallback_buffer, meshopt_extension
+from extrutool.gltf.constants import ACCESSOR_WIDTHS, COMPONENT_DTYPES, TEXTURE_WEBP
 from extrutool.gltf.schema import check_document_types
-
-_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 
 
 class GltfReader:
@@ -31,6 +30,11 @@ class GltfReader:
     def __init__(self, gltf: pygltflib.GLTF2, origin: Path, blob: bytes | None) -> None:
         self.gltf, self.origin, self.blob = gltf, origin, blob
         self._buffers: dict[int, bytes] = {}
+        # Compressed data, decoded once (extrutool.gltf.compression): meshopt bufferViews' bytes,
+        # and Draco primitives' accessors as stored (before normalisation).
+        self.decoded_views: dict[int, bytes] = {}
+        self.decoded_accessors: dict[int, np.ndarray] = {}
+        self.compressed_size_checked = False
 
     def fail(self, problem: str) -> InputError:
         return InputError(problem, self.origin)
@@ -48,6 +52,11 @@ class GltfReader:
 
     def _buffer_bytes(self, buffer: pygltflib.Buffer, index: int) -> bytes:
         uri = buffer.uri
+        if uri is None and is_fallback_buffer(buffer):
+            raise self.fail(
+                f"buffer {index} is a meshopt fallback that holds no data, yet a bufferView without "
+                "meshopt compression reads it (did a tool drop the bufferView's extension?)"
+            )
         if uri is None:
             if index != 0 or self.blob is None:
                 raise self.fail(f"buffer {index} has no uri and there is no GLB binary chunk")
@@ -101,6 +110,10 @@ class GltfReader:
 
     def view_bytes(self, index: int) -> tuple[bytes, pygltflib.BufferView]:
         view = self.item(self.gltf.bufferViews, index, "bufferView")
+        if meshopt_extension(view) is not None:  # decoded in place of the (fallback) buffer's bytes
+            if index not in self.decoded_views:
+                self.decoded_views[index] = decode_meshopt_view(self, index, view)
+            return memoryview(self.decoded_views[index]), view
         data = self.buffer(view.buffer)
         start, length = view.byteOffset or 0, view.byteLength
         if length is None or start < 0 or start + length > len(data):
@@ -114,8 +127,10 @@ class GltfReader:
         dtype = COMPONENT_DTYPES.get(accessor.componentType)
         if dtype is None:
             raise self.fail(f"accessor {index} has unknown componentType {accessor.componentType}")
-        width, count = _WIDTHS[accessor.type], accessor.count or 0
-        if accessor.bufferView is None:
+        width, count = ACCESSOR_WIDTHS[accessor.type], accessor.count or 0
+        if index in self.decoded_accessors:  # a Draco primitive's, decoded by compression.decode_draco
+            values = self.decoded_accessors[index]
+        elif accessor.bufferView is None:
             # All zeros but for sparse substitutions: memory made from nothing, so it must come
             # with substitutions and stay within what a decoded data URI may take.
             if accessor.sparse is None:
@@ -208,12 +223,36 @@ class GltfReader:
 
     def _decode_texture(self, texture_index: int) -> np.ndarray:
         texture = self.item(self.gltf.textures, texture_index, "texture")
-        data = self.image_bytes(texture.source)
-        suffix = ".png" if data[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
-        image = decode_image_bytes(data, suffix, self.origin)
-        if image.bits == 8:  # keep 8-bit maps as their exact stored levels
-            return np.rint(image.pixels * 255.0).astype(np.uint8)
-        return image.pixels
+        return self.image_pixels(texture_image(texture))
+
+    def image_pixels(self, image_index: int) -> np.ndarray:
+        """The decoded pixels of image ``image_index``: uint8 levels for an 8-bit image (its
+        exact stored levels), float32 in [0, 1] for a 16-bit one."""
+        cache = self.__dict__.setdefault("_decoded_images", {})
+        if image_index not in cache:
+            data = self.image_bytes(image_index)
+            image = decode_image_bytes(data, _image_suffix(data), self.origin)
+            cache[image_index] = np.rint(image.pixels * 255.0).astype(np.uint8) if image.bits == 8 else image.pixels
+        return cache[image_index]
+
+
+def texture_image(texture: pygltflib.Texture) -> int | None:
+    """The image a texture draws: its ``EXT_texture_webp`` image where it has one (the
+    extension's rule for a reader that decodes WebP), else its core ``source``."""
+    webp = texture.extensions.get(TEXTURE_WEBP) if isinstance(texture.extensions, dict) else None
+    source = webp.get("source") if isinstance(webp, dict) else None
+    if isinstance(source, int) and not isinstance(source, bool):
+        return source
+    return texture.source
+
+
+def _image_suffix(data: bytes) -> str:
+    """The file suffix OpenImageIO needs to decode ``data`` (PNG, WebP, else JPEG)."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        return ".png"
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return ".webp"
+    return ".jpg"
 
 
 def finite_numbers(value: object, count: int) -> np.ndarray | None:

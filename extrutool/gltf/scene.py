@@ -9,8 +9,10 @@ extras, so the preview renders exactly what was shipped. (Writing is
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
+from functools import partial
 
 import numpy as np
 import pygltflib
@@ -19,10 +21,18 @@ from extrutool.core.camera import Camera
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import readable_file
 from extrutool.gltf.cameras import node_camera
-from extrutool.gltf.checks import check_triangle_budget
-from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS, TRIANGLE_MODES
+from extrutool.gltf.checks import check_required_extensions, check_triangle_budget
+from extrutool.gltf.constants import TRIANGLE_MODES
 from extrutool.gltf.extras import ExtrusionMaterial, material_from_extras
-from extrutool.gltf.fallback import is_fallback_texture
+from extrutool.gltf.fallback import FALLBACK_SLOT_FIELDS, is_fallback_texture
+from extrutool.gltf.identity import (
+    REWRITE_CAUSE,
+    REWRITE_FIX,
+    MapLinkWarning,
+    find_linked_image,
+    rgba_texels,
+    texel_digest,
+)
 from extrutool.gltf.materials import SLOT_FIELDS, SurfaceMaterial, material_label, read_material
 from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
@@ -105,29 +115,66 @@ def resolve_material(reader: GltfReader, index: int | None) -> ResolvedMaterial:
     parsed = material_from_extras(material.extras, reader.origin, material.name or f"#{index}")
     if parsed is None:
         return ResolvedMaterial(surface)
-    extrusion, map_texture, chart_texture = parsed  # the parameters, and the maps' texture indices
-    surface = _without_fallback(surface, gltf.textures or [])
-    chart = None if chart_texture is None else _chart_map(reader, material, chart_texture)
-    return ResolvedMaterial(surface, extrusion, _extrusion_map(reader, material, extrusion, map_texture), chart)
+    surface = _without_fallback(reader, surface, parsed.fallbacks)
+    label = f"material {material.name!r}"
+    map_pixels = _linked_pixels(reader, label, "extrusionMap", parsed.map_texture, parsed.map_digest)
+    chart = None
+    if parsed.chart_texture is not None:
+        chart_pixels = _linked_pixels(reader, label, "chartMap", parsed.chart_texture, parsed.chart_digest)
+        chart = _chart_map(reader, material, parsed.chart_texture, chart_pixels)
+    return ResolvedMaterial(
+        surface, parsed.material, _extrusion_map(reader, material, parsed.material, map_pixels), chart
+    )
 
 
-def _without_fallback(surface: SurfaceMaterial, textures: list[pygltflib.Texture]) -> SurfaceMaterial:
+def _linked_pixels(reader: GltfReader, label: str, field: str, texture: int, digest: str | None) -> np.ndarray:
+    """The pixels of the map ``extras.extrutool.<field>`` links to: checked against its digest
+    and found again by it when the index went stale (:mod:`extrutool.gltf.identity`). A link
+    written before maps carried a digest can only be trusted."""
+    if digest is None:
+        return reader.texture_pixels(texture)
+    found = find_linked_image(reader, label, field, texture, digest)
+    if found.stale:
+        warnings.warn(
+            f"{reader.origin}: {found.stale} and is used instead ({REWRITE_CAUSE}; {REWRITE_FIX} to repair the link)",
+            MapLinkWarning,
+            stacklevel=2,
+        )
+    return found.pixels
+
+
+def _without_fallback(reader: GltfReader, surface: SurfaceMaterial, fallbacks: Mapping[str, str]) -> SurfaceMaterial:
     """An extruded material as extrutool draws it: without the fallback textures ``apply`` added
     for viewers that know nothing of extrutool (the shape mask, with the MASK alpha mode it
-    brought, and the baked normal map); the march draws what they stand for."""
+    brought, and the baked normal map); the march draws what they stand for. ``fallbacks`` are
+    the extras' digests of them (:func:`~extrutool.gltf.fallback.is_fallback_texture`)."""
     dropped: dict[str, object] = {}
+    textures = reader.gltf.textures or []
     for slot, ref in surface.textures().items():
         texture = textures[ref.texture]
-        if is_fallback_texture(slot, texture.name, texture.extras):
+        expected = fallbacks.get(FALLBACK_SLOT_FIELDS.get(slot, ""))
+        if is_fallback_texture(
+            slot,
+            texture.name,
+            texture.extras,
+            expected_digest=expected,
+            digest=partial(_digest_of, reader, ref.texture),
+        ):
             dropped[f"{slot}_texture"] = None
             if slot == "base_color" and surface.alpha_mode == "MASK":
                 dropped["alpha_mode"] = "OPAQUE"
     return replace(surface, **dropped) if dropped else surface
 
 
-def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: int) -> np.ndarray:
-    """The chart map's texels: 8-bit RGBA, chart numbers in R and G (docs/format.md)."""
-    pixels = reader.texture_pixels(texture_index)
+def _digest_of(reader: GltfReader, texture: int) -> str | None:
+    try:
+        return texel_digest(reader.texture_pixels(texture))
+    except InputError:
+        return None  # the material reader reports an image it cannot decode, where it draws it
+
+
+def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: int, pixels: np.ndarray) -> np.ndarray:
+    """The chart map's texels, checked: 8-bit RGBA, chart numbers in R and G (docs/format.md)."""
     if pixels.dtype != np.uint8 or pixels.shape[2] != 4:
         raise InputError(f"material {material.name!r}: chart map must be an 8-bit RGBA image", reader.origin)
     # Its alpha is opaque everywhere: a texture that is not (a colour texture the link was
@@ -142,11 +189,10 @@ def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: 
 
 
 def _extrusion_map(
-    reader: GltfReader, material: pygltflib.Material, extrusion: ExtrusionMaterial, texture_index: int
+    reader: GltfReader, material: pygltflib.Material, extrusion: ExtrusionMaterial, pixels: np.ndarray
 ) -> np.ndarray:
     """The extrusion map's texels (its tile, on an atlas), checked against the extras."""
     p = reader.origin
-    pixels = reader.texture_pixels(texture_index)
     if extrusion.map_region is not None:  # a tile of an atlas
         x, y, w, h = extrusion.map_region
         if x + w > pixels.shape[1] or y + h > pixels.shape[0]:
@@ -165,19 +211,6 @@ def _extrusion_map(
             p,
         )
     return pixels
-
-
-def rgba_texels(pixels: np.ndarray) -> np.ndarray:
-    """Decoded texture pixels (H x W x 1 to 4) as H x W x 4: grey replicated to RGB, and an
-    opaque alpha (255, or 1.0 for float) where the image has none."""
-    channels = pixels.shape[2]
-    if channels == 4:
-        return pixels
-    opaque = np.full((*pixels.shape[:2], 1), 255 if pixels.dtype == np.uint8 else 1.0, pixels.dtype)
-    grey = pixels[..., :1]
-    rgb = pixels[..., :3] if channels == 3 else np.repeat(grey, 3, axis=2)
-    alpha = pixels[..., 1:2] if channels == 2 else opaque
-    return np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2))
 
 
 def _check_uv_sets(mesh: SurfaceMesh, surface: SurfaceMaterial, label: str, p: os.PathLike[str] | str) -> None:
@@ -210,10 +243,8 @@ def load_scene(path: str | os.PathLike[str]) -> Scene:
     gltf, blob = read_gltf_file(p)
     if not gltf.asset or not str(gltf.asset.version).startswith("2."):
         raise InputError("not a glTF 2.0 asset (asset.version must be 2.x)", p)
-    unsupported = sorted(set(gltf.extensionsRequired or []) - SUPPORTED_REQUIRED_EXTENSIONS)
-    if unsupported:
-        raise InputError(f"asset requires unsupported extension(s): {', '.join(unsupported)}", p)
     reader = GltfReader(gltf, p, blob)
+    check_required_extensions(reader)
     primitives: list[Primitive] = []
     materials: dict[int | None, ResolvedMaterial] = {}
     textures: dict[int, np.ndarray] = {}

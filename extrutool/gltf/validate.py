@@ -15,6 +15,7 @@ import json
 import os
 import shutil
 import subprocess
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -53,8 +54,10 @@ class ValidationReport:
         return self.errors == 0 and self.warnings == 0 and self.schema_problem is None
 
 
-def find_node_modules() -> Path | None:
-    """The ``node_modules`` folder that holds gltf-validator, or None."""
+def find_node_modules(*packages: str) -> Path | None:
+    """The first ``node_modules`` folder that holds every one of the npm ``packages`` (scoped
+    names such as ``@gltf-transform/cli`` too; none given: gltf-validator), or None."""
+    wanted = packages or (VALIDATOR_PACKAGE,)
     candidates = []
     if os.environ.get("EXTRUTOOL_NODE_MODULES"):
         candidates.append(Path(os.environ["EXTRUTOOL_NODE_MODULES"]))
@@ -62,7 +65,9 @@ def find_node_modules() -> Path | None:
     # that folder's JavaScript. Above the package is a source checkout after 'npm ci'.
     here = Path(__file__).resolve().parent
     candidates += [folder / "node_modules" for folder in here.parents]
-    return next((folder for folder in candidates if (folder / VALIDATOR_PACKAGE / "package.json").is_file()), None)
+    return next(
+        (folder for folder in candidates if all((folder / name / "package.json").is_file() for name in wanted)), None
+    )
 
 
 def validator_invocation(files: list[Path]) -> tuple[list[str], dict[str, str]]:
@@ -154,21 +159,34 @@ def validate(path: str | os.PathLike[str]) -> ValidationReport:
 
 def schema_check(path: Path) -> tuple[int, str | None]:
     """extrutool's half of :func:`validate`: the number of extruded primitives, and what is wrong
-    with the asset's extrutool materials (None when nothing is). Raises :class:`InputError` only
-    when the file cannot be read as glTF at all."""
-    if not _has_extrutool_materials(path):  # a plain asset has no schema of ours to check
-        return 0, None
-    from extrutool.gltf.scene import load_scene  # numpy, pygltflib, OpenImageIO: after node started
-
-    try:
-        return sum(primitive.extrusion is not None for primitive in load_scene(path).primitives), None
-    except InputError as error:
-        return 0, error.message
-
-
-def _has_extrutool_materials(path: Path) -> bool:
+    with the asset for extrutool (None when nothing is): required extensions the readers cannot
+    read, and on an asset with extrutool materials or compressed geometry whatever the preview
+    would refuse or would only read by repairing it (a map link whose index went stale). Raises :class:`InputError`
+    only when the file cannot be read as glTF at all."""
+    from extrutool.gltf.checks import unsupported_extensions_problem
+    from extrutool.gltf.compression import uses_compression
+    from extrutool.gltf.constants import CARRIED_REQUIRED_EXTENSIONS
     from extrutool.gltf.extras import EXTRAS_KEY
     from extrutool.gltf.reader import read_gltf_file
 
     gltf, _ = read_gltf_file(path)
-    return any(isinstance(m.extras, dict) and EXTRAS_KEY in m.extras for m in gltf.materials or [])
+    problem = unsupported_extensions_problem(gltf)
+    if problem:
+        if unsupported_extensions_problem(gltf, CARRIED_REQUIRED_EXTENSIONS):
+            return 0, f"{problem}; preview, apply and unwrap refuse it"
+        return 0, f"{problem}; preview refuses it (apply and unwrap carry its images through)"
+    extruded = any(isinstance(m.extras, dict) and EXTRAS_KEY in m.extras for m in gltf.materials or [])
+    if not extruded and not uses_compression(gltf):
+        return 0, None  # a plain asset: nothing of ours to check, and its geometry the validator's
+    from extrutool.gltf.identity import MapLinkWarning
+    from extrutool.gltf.scene import load_scene  # numpy, pygltflib, OpenImageIO: after node started
+
+    with warnings.catch_warnings():
+        # A link the preview repairs is still broken: the asset should be fixed, not shipped.
+        warnings.simplefilter("error", MapLinkWarning)
+        try:
+            return sum(primitive.extrusion is not None for primitive in load_scene(path).primitives), None
+        except InputError as error:
+            return 0, error.message
+        except MapLinkWarning as warning:
+            return 0, str(warning).removeprefix(f"{path}: ")

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import time
 import warnings
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,8 +101,14 @@ def _free_uv_set(primitive: pygltflib.Primitive) -> int:
     return next(k for k in range(len(used) + 1) if k not in used)
 
 
-def unwrap_document(document: Document, options: UnwrapOptions | None = None) -> list[UnwrappedPrimitive]:
-    """Unwrap every triangle primitive of ``document`` in place; returns what was done."""
+def unwrap_document(
+    document: Document,
+    options: UnwrapOptions | None = None,
+    only: Collection[tuple[int, int]] | None = None,
+) -> list[UnwrappedPrimitive]:
+    """Unwrap the triangle primitives of ``document`` in place: every one, or with ``only`` those
+    whose (mesh index, primitive index) it holds (``apply --unwrap --material`` unwraps only
+    the targeted ones; the others keep their attributes as they are). Returns what was done."""
     options = options or UnwrapOptions()
     gltf = document.gltf
     done: list[UnwrappedPrimitive] = []
@@ -109,6 +116,8 @@ def unwrap_document(document: Document, options: UnwrapOptions | None = None) ->
     primitives = triangle_primitives(document)
     if not primitives:
         raise InputError("mesh has no triangles to unwrap", document.origin)
+    if only is not None:
+        primitives = [(mesh, number, primitive) for mesh, number, primitive in primitives if (mesh, number) in only]
     deadline = time.perf_counter() + options.time_limit_s  # one budget for the whole document
     for mesh_index, number, primitive in primitives:
         started = time.perf_counter()

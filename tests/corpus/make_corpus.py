@@ -52,6 +52,31 @@ def _require(extension: str) -> Callable[[pygltflib.GLTF2], None]:
     return change
 
 
+def _fake_draco(gltf: pygltflib.GLTF2) -> None:
+    """A Draco primitive whose stream is the plain POSITION data: not a Draco stream at all."""
+    primitive = gltf.meshes[0].primitives[0]
+    view = gltf.accessors[primitive.attributes.POSITION].bufferView
+    primitive.extensions = {"KHR_draco_mesh_compression": {"bufferView": view, "attributes": {"POSITION": 0}}}
+    _require("KHR_draco_mesh_compression")(gltf)
+
+
+def _lying_meshopt(gltf: pygltflib.GLTF2) -> None:
+    """POSITION's bufferView claims to decode to 1000 vertices from the few bytes it holds."""
+    accessor = gltf.accessors[gltf.meshes[0].primitives[0].attributes.POSITION]
+    view = gltf.bufferViews[accessor.bufferView]
+    view.extensions = {
+        "EXT_meshopt_compression": {
+            "buffer": view.buffer,
+            "byteOffset": view.byteOffset or 0,
+            "byteLength": view.byteLength,
+            "byteStride": 12,
+            "count": 1000,
+            "mode": "ATTRIBUTES",
+        }
+    }
+    _require("EXT_meshopt_compression")(gltf)
+
+
 def _extras(update: Callable[[dict], None]) -> Callable[[pygltflib.GLTF2], None]:
     def change(gltf: pygltflib.GLTF2) -> None:
         update(gltf.materials[0].extras["extrutool"])
@@ -149,8 +174,8 @@ def bad_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
         shape = good["shape.png"]
         grey_alpha = png_chunks(4, 4, colour_type=4, rows=b"".join(b"\x00" + b"\xff\xff" * 4 for _ in range(4)))
         glb = {
-            "draco.glb": _require("KHR_draco_mesh_compression"),
-            "meshopt.glb": _require("EXT_meshopt_compression"),
+            "draco.glb": _fake_draco,
+            "meshopt.glb": _lying_meshopt,
             "unknown-required-extension.glb": _require("EXT_from_the_future"),
             "future-schema.glb": _extras(lambda extras: extras.update(version=7)),
             "wrong-schema.glb": _extras(lambda extras: extras.update(depth="deep")),

@@ -1,0 +1,132 @@
+"""Which image an extrusion material's maps are: a digest of their texels, and finding them again.
+
+Only ``extras`` point at the extrusion and chart maps, and extras hold plain numbers: a tool that
+knows nothing of extrutool renumbers or drops the textures and leaves the numbers as they were,
+so the index may come to name the shape mask, a colour texture or nothing. The link therefore
+carries the map's identity, a digest of its decoded texels and size. A reader checks it; where
+the index no longer names the map it looks for an image with that digest (the tool kept the
+image but renumbered it) and uses it with a :class:`MapLinkWarning`, and where no image has it
+the map is gone and the reader stops with a message saying why and what to do.
+
+The digest is of the decoded texels, not the file's bytes, so a lossless re-encoding (another
+PNG compressor, palette or grey PNGs, a dropped opaque alpha) keeps the identity, while any
+change to a texel, resampling or lossy compression loses it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from typing import NamedTuple
+
+import numpy as np
+
+from extrutool.core.errors import ExtrutoolWarning, InputError
+from extrutool.gltf.reader import GltfReader
+
+DIGEST_ALGORITHM = "sha256"
+_DIGEST = re.compile(rf"{DIGEST_ALGORITHM}:[0-9a-f]{{64}}")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: What to tell a user whose maps a tool renumbered or dropped.
+REWRITE_CAUSE = "the asset was probably rewritten by a tool that does not know extrutool's extras"
+REWRITE_FIX = (
+    "run glTF Transform as 'extrutool gltf-transform ...' (or with js/gltf-transform's --config), "
+    "or apply the map again"
+)
+
+
+class MapLinkWarning(ExtrutoolWarning):
+    """A material's map link named the wrong texture, and the map was found again by its digest
+    (``extrutool validate`` reports it as an error: the asset should be repaired)."""
+
+
+def rgba_texels(pixels: np.ndarray) -> np.ndarray:
+    """Decoded texture pixels (H x W x 1 to 4) as H x W x 4: grey replicated to RGB, and an
+    opaque alpha (255, or 1.0 for float) where the image has none."""
+    channels = pixels.shape[2]
+    if channels == 4:
+        return pixels
+    opaque = np.full((*pixels.shape[:2], 1), 255 if pixels.dtype == np.uint8 else 1.0, pixels.dtype)
+    grey = pixels[..., :1]
+    rgb = pixels[..., :3] if channels == 3 else np.repeat(grey, 3, axis=2)
+    alpha = pixels[..., 1:2] if channels == 2 else opaque
+    return np.ascontiguousarray(np.concatenate([rgb, alpha], axis=2))
+
+
+def texel_digest(pixels: np.ndarray) -> str:
+    """The identity of an image's texels: ``sha256:`` and the hex digest of its size, bit depth
+    and RGBA levels (H x W x C; uint8 levels, uint16 levels, or float in [0, 1] for a 16-bit
+    image as the reader decodes it)."""
+    rgba = rgba_texels(pixels)
+    if rgba.dtype == np.uint8:
+        levels, bits = rgba, 8
+    elif rgba.dtype == np.uint16:
+        levels, bits = rgba.astype("<u2"), 16
+    else:
+        levels, bits = np.rint(np.clip(rgba, 0.0, 1.0) * 65535.0).astype("<u2"), 16
+    height, width = rgba.shape[:2]
+    digest = hashlib.new(DIGEST_ALGORITHM, f"extrutool texels {width}x{height} rgba{bits}\n".encode("ascii"))
+    digest.update(np.ascontiguousarray(levels).tobytes())
+    return f"{DIGEST_ALGORITHM}:{digest.hexdigest()}"
+
+
+def is_digest(value: object) -> bool:
+    return isinstance(value, str) and _DIGEST.fullmatch(value) is not None
+
+
+class LinkedImage(NamedTuple):
+    """The image a map link leads to: its index and pixels, and ``stale``, what was wrong with
+    the link when its index did not name the image (None when it did)."""
+
+    image: int
+    pixels: np.ndarray
+    stale: str | None = None
+
+
+def find_linked_image(reader: GltfReader, label: str, field: str, index: int, digest: str) -> LinkedImage:
+    """The image ``extras.extrutool.<field>`` of material ``label`` links to: texture
+    ``index``'s when its texels have ``digest``, else the asset's image that has it; an
+    :class:`InputError` saying why and what to do when none has."""
+    gltf = reader.gltf
+    textures, image_count = gltf.textures or [], len(gltf.images or [])
+    where = f"{label}: extras.extrutool.{field}.index {index}"
+    named = textures[index].source if 0 <= index < len(textures) else None
+    if not 0 <= index < len(textures):
+        found_there = f"names no texture (the asset has {len(textures)})"
+    elif named is None or not 0 <= named < image_count:
+        found_there = "names a texture without an image"
+    else:
+        reader.image_bytes(named)  # an image the file cannot even deliver is that problem, said as such
+        try:
+            pixels = reader.image_pixels(named)
+        except InputError as error:  # a format extrutool does not decode (KTX2, WebP, ...), or damage
+            found_there = f"names an image extrutool cannot decode ({error.message})"
+        else:
+            if texel_digest(pixels) == digest:
+                return LinkedImage(named, pixels)
+            found_there = "names an image with other texels"
+    for candidate in range(image_count):
+        if candidate == named or _signature(reader, candidate) != _PNG_SIGNATURE:
+            continue  # the maps are lossless PNGs; nothing else can hold their texels
+        pixels = _pixels_or_none(reader, candidate)
+        if pixels is not None and texel_digest(pixels) == digest:
+            return LinkedImage(candidate, pixels, f"{where} {found_there}; image {candidate} has the map's digest")
+    raise InputError(
+        f"{where} {found_there}, and no image of the asset has the map's digest: the map is gone "
+        f"({REWRITE_CAUSE}); {REWRITE_FIX}",
+        reader.origin,
+    )
+
+
+def _signature(reader: GltfReader, image: int) -> bytes:
+    try:
+        return reader.image_bytes(image)[:8]
+    except InputError:  # an image whose file is missing holds no map either
+        return b""
+
+
+def _pixels_or_none(reader: GltfReader, image: int) -> np.ndarray | None:
+    try:
+        return reader.image_pixels(image)
+    except InputError:
+        return None
