@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import struct
 import subprocess
 import sys
 from collections.abc import Callable
@@ -42,13 +40,14 @@ from extrutool.demo import builtin
 from extrutool.gltf.compression import decode_draco
 from extrutool.gltf.document import attribute_names
 from extrutool.gltf.reader import GltfReader, read_gltf_file
+from extrutool.gltf.transform import CLI_PACKAGE, GltfTransformUnavailable, find_gltf_transform
 from extrutool.gltf.validate import find_node_modules
 from tests import procedural
+from tests.glb import read_glb, write_glb
 from tests.groundtruth import iou
 
 from .conftest import deliberately_invalid
 
-CLI_PACKAGE, EXTENSION_PACKAGE = "@gltf-transform/cli", "@extrutool/gltf-transform"
 SIZE = (128, 128)
 COMPRESSION = ("KHR_draco_mesh_compression", "EXT_meshopt_compression", "KHR_meshopt_compression")
 CAMERAS = {
@@ -78,29 +77,15 @@ EXTRUDED = {"crate", "sphere"}
 
 
 def _gltf_transform_install() -> tuple[str, Path, Path]:
-    """node, the CLI's script and extrutool's configuration for it (a missing one fails in CI)."""
-    node, modules = shutil.which("node"), find_node_modules(CLI_PACKAGE, EXTENSION_PACKAGE)
-    if node is None or modules is None:
-        missing = f"the gltf-transform CLI needs node and 'npm ci' ({CLI_PACKAGE}, {EXTENSION_PACKAGE})"
+    """node, the CLI's script and extrutool's configuration for it, found as ``extrutool
+    gltf-transform`` finds them (a missing one fails in CI)."""
+    try:
+        install = find_gltf_transform()
+    except GltfTransformUnavailable as missing:
         if os.environ.get("CI"):
-            pytest.fail(missing)
-        pytest.skip(missing)
-    return node, modules / CLI_PACKAGE / "bin" / "cli.js", modules / EXTENSION_PACKAGE / "gltf-transform.config.mjs"
-
-
-def _read_glb(path: Path) -> tuple[dict, bytes]:
-    data = path.read_bytes()
-    length = struct.unpack_from("<I", data, 12)[0]
-    return json.loads(data[20 : 20 + length]), data[20 + length + 8 :]
-
-
-def _write_glb(path: Path, document: dict, blob: bytes) -> Path:
-    text = json.dumps(document).encode()
-    text += b" " * (-len(text) % 4)
-    blob += b"\0" * (-len(blob) % 4)
-    head = struct.pack("<4sII", b"glTF", 2, 28 + len(text) + len(blob)) + struct.pack("<I4s", len(text), b"JSON")
-    path.write_bytes(head + text + struct.pack("<I4s", len(blob), b"BIN\0") + blob)
-    return path
+            pytest.fail(str(missing))
+        pytest.skip(str(missing))
+    return install.node, install.cli, install.config
 
 
 def _as_khr_meshopt(source: Path, path: Path) -> Path:
@@ -108,7 +93,7 @@ def _as_khr_meshopt(source: Path, path: Path) -> Path:
     bitstreams and adds a newer vertex codec: its unfiltered attribute views are encoded again
     with that codec (version 1), from their decoded bytes (which
     test_decoding_matches_gltf_transforms_own_decoders checks against gltf-transform's decoder)."""
-    document, blob = _read_glb(source)
+    document, blob = read_glb(source)
     blob = bytearray(blob)
     for view in document["bufferViews"]:
         extension = view.get("extensions", {}).get("EXT_meshopt_compression")
@@ -123,7 +108,7 @@ def _as_khr_meshopt(source: Path, path: Path) -> Path:
             blob.extend(encoded)
     document["buffers"][0]["byteLength"] = len(blob)
     text = json.dumps(document).replace("EXT_meshopt_compression", "KHR_meshopt_compression")
-    return _write_glb(path, json.loads(text), bytes(blob))
+    return write_glb(path, json.loads(text), bytes(blob))
 
 
 @pytest.fixture(scope="module")
@@ -171,7 +156,7 @@ def previews(assets) -> Callable[[str], np.ndarray]:
 
 
 def _compressed_names(path: Path) -> set[str]:
-    document, _ = _read_glb(path)
+    document, _ = read_glb(path)
     return set(document.get("extensionsUsed", [])) & set(COMPRESSION)
 
 
@@ -280,11 +265,11 @@ def _stored_arrays(path: Path) -> list[dict[str, np.ndarray]]:
 def test_decoding_matches_gltf_transforms_own_decoders(tmp_path, assets):
     """Exactly, but for the octahedral filter, whose float rounding differs by one step between
     meshoptimizer's C++ decoder and its WebAssembly one on about 1% of the components."""
-    node, cli, _ = _gltf_transform_install()
+    node, _, _ = _gltf_transform_install()
     names = ["crate-draco", "crate-draco-sequential", "crate-meshopt", "sphere-draco", "sphere-meshopt", "rich-meshopt"]
     script = tmp_path / "dump.cjs"
     script.write_text(_GLTF_TRANSFORM_DUMP)
-    modules = cli.parents[3]
+    modules = find_node_modules(CLI_PACKAGE)  # the dump script requires the CLI's own decoders from here
     done = subprocess.run(
         [node, str(script), str(modules), *(str(assets[name]) for name in names)],
         capture_output=True,
@@ -304,7 +289,7 @@ def test_decoding_matches_gltf_transforms_own_decoders(tmp_path, assets):
 
 
 def test_khr_meshopt_with_the_newer_codec_reads_as_ext_meshopt(assets):
-    document, _ = _read_glb(assets["crate-khr-meshopt"])
+    document, _ = read_glb(assets["crate-khr-meshopt"])
     assert document["extensionsRequired"][0] == "KHR_meshopt_compression"
     for khr, ext in zip(
         _stored_arrays(assets["crate-khr-meshopt"]), _stored_arrays(assets["crate-meshopt"]), strict=True
@@ -330,7 +315,7 @@ def _command(*argv: str | Path) -> subprocess.CompletedProcess[str]:
 
 def _assert_plain(path: Path) -> None:
     """Written uncompressed: no compression extension anywhere, one buffer, no fallback."""
-    document, _ = _read_glb(path)
+    document, _ = read_glb(path)
     assert not _compressed_names(path) and not set(document.get("extensionsRequired", [])) & set(COMPRESSION)
     assert len(document["buffers"]) == 1
     for kind in ("bufferViews", "buffers"):
@@ -382,10 +367,10 @@ def test_commands_write_decoded_geometry_and_say_so(gl, tmp_path, assets, previe
 
 
 def _edited(source: Path, path: Path, change: Callable[[dict, bytearray], None]) -> Path:
-    document, blob = _read_glb(source)
+    document, blob = read_glb(source)
     blob = bytearray(blob)
     change(document, blob)
-    return deliberately_invalid(_write_glb(path, document, bytes(blob)))
+    return deliberately_invalid(write_glb(path, document, bytes(blob)))
 
 
 def _draco(document: dict) -> tuple[dict, dict]:

@@ -275,10 +275,11 @@ def _reapplied(asset: str, output: Path, recipes, folder: Path) -> Path:
         return _applied(output, recipes[asset], folder, f"{output.stem}-reapplied", **more)
 
 
-def _difference(asset: str, command: str, output: Path, references, recipes, folder: Path) -> tuple[str | None, bool]:
-    """How ``output``'s preview differs from what it must be (None: it does not), and whether it
-    previewed without a warning. :class:`InputError` when the preview refuses it."""
-    rendered, problems = _preview(output, asset)
+def _difference(
+    asset: str, command: str, output: Path, rendered: np.ndarray, problems, references, recipes, folder: Path
+) -> tuple[str | None, bool]:
+    """How ``output``'s preview (``rendered``, with the warnings it gave, ``problems``) differs
+    from what it must be (None: it does not), and whether it previewed without a warning."""
     if command not in QUANTIZING:
         return _same_render(references[asset], rendered), not problems
     far = _close_to(references[asset], rendered)  # first: a lost map fails here, with no apply run
@@ -298,7 +299,8 @@ def test_through_the_extension_every_output_previews_as_its_input(
     run = with_extension[asset, command]
     assert run.status == 0, run.describe()
     assert run.output.name in run.stdout, "the CLI's log (on stdout) must pass through"
-    difference, clean = _difference(asset, command, run.output, references, recipes, tmp_path)
+    rendered, problems = _preview(run.output, asset)
+    difference, clean = _difference(asset, command, run.output, rendered, problems, references, recipes, tmp_path)
     assert clean, "a map found again by its digest: the extension lost the link"
     assert difference is None, f"{command}: {difference}"
     report = extrutool.validate(run.output)
@@ -346,13 +348,14 @@ def test_without_the_extension_every_output_previews_as_its_input_or_is_refused(
 ):
     run = without_extension[asset, command]
     assert run.status == 0, run.describe()
-    try:
-        difference, clean = _difference(asset, command, run.output, references, recipes, tmp_path)
+    try:  # only the preview of gltf-transform's output: a refusal must be the reader's, of that file
+        rendered, problems = _preview(run.output, asset)
     except InputError as refusal:
         assert "\n" not in str(refusal), "a refusal is one line"
         assert "extrutool gltf-transform" in refusal.message, f"the refusal must name the fix: {refusal}"
         clean = False
     else:
+        difference, clean = _difference(asset, command, run.output, rendered, problems, references, recipes, tmp_path)
         assert difference is None, f"{command} without the extension: a silent difference: {difference}"
     report = extrutool.validate(run.output)
     # validate passes only what previews unchanged and without a warning: a map found again by its
@@ -417,11 +420,25 @@ def test_the_clis_exit_status_and_log_come_back(tmp_path):
     assert not output.exists()
 
 
+def test_an_output_that_is_its_input_is_refused_before_the_cli_runs(assets, tmp_path, capfd):
+    """``copy a.glb a.glb`` would write over the asset it reads, as no extrutool command may."""
+    asset = tmp_path / "asset.glb"
+    asset.write_bytes(assets["panels"].read_bytes())
+    before = asset.read_bytes()
+    for words in (["copy", str(asset), str(asset)], ["merge", str(assets["unwrapped"]), str(asset), str(asset)]):
+        status = main(["gltf-transform", *words])
+        err = capfd.readouterr().err.strip().splitlines()
+        assert status == 2 and len(err) == 1 and "output would overwrite the input" in err[0], err
+    assert asset.read_bytes() == before
+
+
 def test_the_pinned_cli_is_the_one_installed_and_named():
     """CLI_VERSION (in the install hint) is the extension's pin and what npm ci installed."""
     root = Path(__file__).resolve().parents[1]
     pinned = json.loads((root / "js" / "gltf-transform" / "package.json").read_text())["devDependencies"]
-    installed = json.loads((find_node_modules(CLI_PACKAGE) / CLI_PACKAGE / "package.json").read_text())["version"]
+    modules = find_node_modules(CLI_PACKAGE)
+    assert modules, f"the tests need {CLI_PACKAGE}: run 'npm ci' (the README's test command does)"
+    installed = json.loads((modules / CLI_PACKAGE / "package.json").read_text())["version"]
     assert pinned[CLI_PACKAGE] == installed == CLI_VERSION
 
 

@@ -11,12 +11,10 @@ from __future__ import annotations
 
 import hashlib
 import io
-import json
 import warnings
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 import pytest
 from PIL import Image
 
@@ -27,6 +25,7 @@ from extrutool.gltf.extras import EXTRAS_KEY
 from extrutool.gltf.identity import MapLinkWarning
 from tests import procedural
 from tests.conftest import deliberately_invalid
+from tests.glb import image_bytes, read_glb, with_appended_image, write_glb
 
 SIZE = (72, 72)
 
@@ -53,18 +52,6 @@ def assets(tmp_path_factory) -> dict[str, Path]:
     return {"box": unwrapped, "panels": panels}
 
 
-def _json_and_blob(path: Path) -> tuple[dict, bytes]:
-    gltf = pygltflib.GLTF2().load(str(path))
-    return json.loads(gltf.to_json()), gltf.binary_blob()
-
-
-def _write(data: dict, blob: bytes, path: Path) -> Path:
-    gltf = pygltflib.GLTF2.from_json(json.dumps(data))
-    gltf.set_binary_blob(blob)
-    gltf.save_binary(str(path))
-    return path
-
-
 def _links(data: dict) -> list[tuple[str, dict]]:
     found = []
     for material in data["materials"]:
@@ -77,7 +64,7 @@ def _links(data: dict) -> list[tuple[str, dict]]:
 def _renumbered(path: Path, out: Path) -> Path:
     """The asset as a renumbering tool writes it: textures in reverse order, every core texture
     reference remapped, extras untouched."""
-    data, blob = _json_and_blob(path)
+    data, blob = read_glb(path)
     count = len(data["textures"])
     data["textures"] = data["textures"][::-1]
 
@@ -92,23 +79,14 @@ def _renumbered(path: Path, out: Path) -> Path:
                 remap(child, in_extras)
 
     remap(data["materials"])
-    return _write(data, blob, out)
-
-
-def _image_bytes(data: dict, blob: bytes, image: int) -> bytes:
-    view = data["bufferViews"][data["images"][image]["bufferView"]]
-    return blob[view.get("byteOffset", 0) : view.get("byteOffset", 0) + view["byteLength"]]
+    return write_glb(out, data, blob)
 
 
 def _with_image(path: Path, out: Path, image: int, new_bytes: bytes) -> Path:
     """The asset with image ``image``'s bytes replaced (appended at the blob's end)."""
-    data, blob = _json_and_blob(path)
-    padded = blob + b"\0" * (-len(blob) % 4)
-    data["bufferViews"].append({"buffer": 0, "byteOffset": len(padded), "byteLength": len(new_bytes)})
-    data["images"][image]["bufferView"] = len(data["bufferViews"]) - 1
-    blob = padded + new_bytes + b"\0" * (-len(new_bytes) % 4)
-    data["buffers"][0]["byteLength"] = len(blob)
-    return _write(data, blob, out)
+    data, blob = read_glb(path)
+    data["images"][image]["bufferView"], blob = with_appended_image(data, blob, new_bytes)
+    return write_glb(out, data, blob)
 
 
 def _preview(path: Path) -> np.ndarray:
@@ -126,21 +104,20 @@ def _texels_digest(png: bytes) -> str:
 
 def test_links_carry_the_digest_of_their_maps_texels(assets):
     for name in ("box", "panels"):
-        data, blob = _json_and_blob(assets[name])
+        data, blob = read_glb(assets[name])
         links = _links(data)
         assert {field for field, _ in links} == ({"extrusionMap", "chartMap"} if name == "box" else {"extrusionMap"})
         for _, link in links:
-            png = _image_bytes(data, blob, data["textures"][link["index"]]["source"])
+            png = image_bytes(data, blob, data["textures"][link["index"]]["source"])
             assert link["digest"] == _texels_digest(png)
 
 
 def test_renumbered_textures_are_found_again_by_their_digest(assets, tmp_path):
     for name, path in assets.items():
         stale = _renumbered(path, tmp_path / f"{name}-renumbered.glb")
-        data, _ = _json_and_blob(stale)
+        data, _ = read_glb(stale)
         assert any(
-            data["textures"][link["index"]] != _json_and_blob(path)[0]["textures"][link["index"]]
-            for _, link in _links(data)
+            data["textures"][link["index"]] != read_glb(path)[0]["textures"][link["index"]] for _, link in _links(data)
         )
         with pytest.warns(MapLinkWarning, match="has the map's digest and is used instead"):
             moved = _preview(stale)
@@ -155,24 +132,21 @@ def test_renumbered_textures_are_found_again_by_their_digest(assets, tmp_path):
 def test_a_stale_link_without_its_digest_renders_the_wrong_image(assets, tmp_path):
     """The control: the same renumbering with the digests removed is not caught, so the digest
     is what catches it above."""
-    data, blob = _json_and_blob(_renumbered(assets["panels"], tmp_path / "renumbered.glb"))
+    data, blob = read_glb(_renumbered(assets["panels"], tmp_path / "renumbered.glb"))
     for _, link in _links(data):
         del link["digest"]
-    blind = _write(data, blob, tmp_path / "blind.glb")
+    blind = write_glb(tmp_path / "blind.glb", data, blob)
     with warnings.catch_warnings():
         warnings.simplefilter("error", MapLinkWarning)
-        try:
-            wrong = _preview(blind)
-        except InputError:
-            return  # refused by the older plausibility checks: also not silent
+        wrong = _preview(blind)  # the texture it names now is RGBA and of the map's size
     assert not np.array_equal(wrong, _preview(assets["panels"]))
 
 
 def test_a_map_that_is_gone_is_refused_in_one_line(assets, tmp_path, capfd):
-    data, blob = _json_and_blob(assets["panels"])
+    data, blob = read_glb(assets["panels"])
     (_, link), *_ = _links(data)
     image = data["textures"][link["index"]]["source"]
-    with Image.open(io.BytesIO(_image_bytes(data, blob, image))) as decoded:
+    with Image.open(io.BytesIO(image_bytes(data, blob, image))) as decoded:
         pixels = np.asarray(decoded).copy()
     pixels[0, 0, 2] ^= 1  # one texel's distance off by one level: the map is no longer the map
     changed = io.BytesIO()
@@ -190,20 +164,20 @@ def test_a_map_that_is_gone_is_refused_in_one_line(assets, tmp_path, capfd):
 
 
 def test_an_index_past_the_textures_is_found_again(assets, tmp_path):
-    data, blob = _json_and_blob(assets["panels"])
+    data, blob = read_glb(assets["panels"])
     for _, link in _links(data):
         link["index"] = len(data["textures"]) + 3
-    stale = _write(data, blob, tmp_path / "past.glb")
+    stale = write_glb(tmp_path / "past.glb", data, blob)
     with pytest.warns(MapLinkWarning, match="names no texture"):
         np.testing.assert_array_equal(_preview(stale), _preview(assets["panels"]))
 
 
 def test_a_lossless_reencoding_keeps_the_identity(assets, tmp_path):
     """Another PNG encoder (Pillow, maximum compression) gives other bytes but the same texels."""
-    data, blob = _json_and_blob(assets["panels"])
+    data, blob = read_glb(assets["panels"])
     (_, link), *_ = _links(data)
     image = data["textures"][link["index"]]["source"]
-    original = _image_bytes(data, blob, image)
+    original = image_bytes(data, blob, image)
     with Image.open(io.BytesIO(original)) as decoded:
         again = io.BytesIO()
         decoded.save(again, format="PNG", optimize=True, compress_level=9)
@@ -215,10 +189,10 @@ def test_a_lossless_reencoding_keeps_the_identity(assets, tmp_path):
 
 
 def test_links_written_before_digests_still_read(assets, tmp_path):
-    data, blob = _json_and_blob(assets["box"])
+    data, blob = read_glb(assets["box"])
     for _, link in _links(data):
         del link["digest"]
-    legacy = _write(data, blob, tmp_path / "legacy.glb")
+    legacy = write_glb(tmp_path / "legacy.glb", data, blob)
     with warnings.catch_warnings():
         warnings.simplefilter("error", MapLinkWarning)
         np.testing.assert_array_equal(_preview(legacy), _preview(assets["box"]))
@@ -227,10 +201,10 @@ def test_links_written_before_digests_still_read(assets, tmp_path):
 
 @pytest.mark.parametrize("digest", ["md5:0123", "sha256:" + "A" * 64, "sha256:" + "0" * 63, 7])
 def test_a_malformed_digest_is_a_schema_error(assets, tmp_path, digest):
-    data, blob = _json_and_blob(assets["panels"])
+    data, blob = read_glb(assets["panels"])
     (_, link), *_ = _links(data)
     link["digest"] = digest
-    bad = _write(data, blob, tmp_path / "bad-digest.glb")
+    bad = write_glb(tmp_path / "bad-digest.glb", data, blob)
     with pytest.raises(InputError, match=r"extrusionMap\.digest must be 'sha256:' and 64 lowercase hex digits"):
         _preview(bad)
 
@@ -243,10 +217,10 @@ def test_apply_repairs_a_stale_link_on_the_materials_it_keeps(assets, tmp_path):
     with pytest.warns(MapLinkWarning, match="the output links it again"):
         asset = extrutool.apply(stale, emap, depth=0.03, materials=["painted"])
     repaired = extrutool.save_asset(asset, tmp_path / "repaired.glb")
-    data, blob = _json_and_blob(repaired)
+    data, blob = read_glb(repaired)
     panel = next(m for m in data["materials"] if m["name"] == "panel")
     link = panel["extras"][EXTRAS_KEY]["extrusionMap"]
-    assert link["digest"] == _texels_digest(_image_bytes(data, blob, data["textures"][link["index"]]["source"]))
+    assert link["digest"] == _texels_digest(image_bytes(data, blob, data["textures"][link["index"]]["source"]))
     with warnings.catch_warnings():
         warnings.simplefilter("error", MapLinkWarning)
         assert extrutool.validate(repaired).ok
@@ -256,7 +230,7 @@ def _without_texture_marks(path: Path, out: Path, drop_digests: bool = False) ->
     """The asset as gltf-transform writes it without extrutool's extension: texture definitions
     lose their names and extras (the fallbacks' marks); optionally the extras' fallback digests
     go too (the control)."""
-    data, blob = _json_and_blob(path)
+    data, blob = read_glb(path)
     for texture in data["textures"]:
         texture.pop("name", None)
         texture.pop("extras", None)
@@ -265,11 +239,11 @@ def _without_texture_marks(path: Path, out: Path, drop_digests: bool = False) ->
     if drop_digests:
         for material in data["materials"]:
             (material.get("extras") or {}).get(EXTRAS_KEY, {}).pop("fallbacks", None)
-    return _write(data, blob, out)
+    return write_glb(out, data, blob)
 
 
 def test_fallbacks_are_known_by_their_digest_where_their_marks_are_lost(assets, tmp_path):
-    data, _ = _json_and_blob(assets["panels"])
+    data, _ = read_glb(assets["panels"])
     panel = next(m for m in data["materials"] if m["name"] == "panel")
     assert set(panel["extras"][EXTRAS_KEY]["fallbacks"]) == {"baseColorTexture", "normalTexture"}
     unmarked = _without_texture_marks(assets["panels"], tmp_path / "unmarked.glb")
@@ -293,9 +267,9 @@ def test_applying_again_replaces_the_previous_maps_fallbacks(assets, tmp_path):
             warnings.simplefilter("error", extrutool.ExtrutoolWarning)
             asset = extrutool.apply(source, emap, depth=0.05, materials=["panel"], tiles=(2, 2))
         again = extrutool.save_asset(asset, tmp_path / f"again-{name}.glb")
-        data, blob = _json_and_blob(again)
+        data, blob = read_glb(again)
         panel = next(m for m in data["materials"] if m["name"] == "panel")
-        mask_png = _image_bytes(
+        mask_png = image_bytes(
             data, blob, data["textures"][panel["pbrMetallicRoughness"]["baseColorTexture"]["index"]]["source"]
         )
         with Image.open(io.BytesIO(mask_png)) as mask:
@@ -303,3 +277,25 @@ def test_applying_again_replaces_the_previous_maps_fallbacks(assets, tmp_path):
         np.testing.assert_array_equal(alpha > 127, other)
         assert panel["alphaMode"] == "MASK"
         assert extrutool.validate(again).ok
+
+
+def test_applying_the_map_again_mends_an_asset_whose_map_is_gone(assets, tmp_path):
+    """The refusal's advice works: apply on the material whose map is gone gives it the map
+    again; on another material the lost map's material is refused as it would be rendered."""
+    data, blob = read_glb(assets["panels"])
+    (_, link), *_ = _links(data)
+    image = data["textures"][link["index"]]["source"]
+    with Image.open(io.BytesIO(image_bytes(data, blob, image))) as decoded:
+        pixels = np.asarray(decoded).copy()
+    pixels[0, 0, 2] ^= 1
+    changed = io.BytesIO()
+    Image.fromarray(pixels).save(changed, format="PNG")
+    gone = deliberately_invalid(_with_image(assets["panels"], tmp_path / "gone.glb", image, changed.getvalue()))
+    emap = extrutool.bake(_mask(), max_distance=8)
+    with pytest.raises(InputError, match="the map is gone"):
+        extrutool.apply(gone, emap, depth=0.05, materials=["painted"])
+    mended = extrutool.save_asset(
+        extrutool.apply(gone, emap, depth=0.05, materials=["panel"], tiles=(2, 2)), tmp_path / "mended.glb"
+    )
+    assert extrutool.validate(mended).ok
+    np.testing.assert_array_equal(_preview(mended), _preview(assets["panels"]))

@@ -7,7 +7,6 @@ from __future__ import annotations
 import base64
 import io
 import json
-import struct
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +23,7 @@ from extrutool.gltf.document import load_document
 
 from . import procedural
 from .conftest import deliberately_invalid
+from .glb import read_glb, write_glb
 
 GENERATOR = f"extrutool {__version__}"
 
@@ -39,22 +39,13 @@ def map_file(tmp_path_factory) -> Path:
 
 
 def _glb_json(path: Path) -> dict:
-    data = path.read_bytes()
-    (length,) = struct.unpack_from("<I", data, 12)
-    return json.loads(data[20 : 20 + length])
+    return read_glb(path)[0]
 
 
 def _write_glb(path: Path, document: dict, blob: bytes) -> Path:
     """A .glb written with nothing but struct and json (no pygltflib defaults spelled out)."""
     blob += b"\0" * (-len(blob) % 4)
-    document = {**document, "buffers": [{"byteLength": len(blob)}]}
-    text = json.dumps(document).encode()
-    text += b" " * (-len(text) % 4)
-    header = struct.pack("<4sII", b"glTF", 2, 12 + 8 + len(text) + 8 + len(blob))
-    path.write_bytes(
-        header + struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(blob), b"BIN\0") + blob
-    )
-    return path
+    return write_glb(path, {**document, "buffers": [{"byteLength": len(blob)}]}, blob)
 
 
 def _png(color: tuple[int, int, int, int], size: int = 4) -> bytes:

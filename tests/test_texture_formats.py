@@ -6,11 +6,9 @@ refuses an asset that requires it with advice instead of a bare extension name."
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 import pytest
 from PIL import Image
 
@@ -18,60 +16,39 @@ import extrutool
 from extrutool.core.errors import InputError
 from tests import procedural
 from tests.conftest import deliberately_invalid
+from tests.glb import image_bytes, read_glb, with_appended_image, write_glb
 
 SIZE = (64, 64)
-
-
-def _json_and_blob(path: Path) -> tuple[dict, bytes]:
-    gltf = pygltflib.GLTF2().load(str(path))
-    return json.loads(gltf.to_json()), gltf.binary_blob()
 
 
 def _with_texture_image(path: Path, out: Path, data: bytes, mime: str, extension: str) -> Path:
     """``path`` with texture 0's image moved to a new image of ``data`` named by ``extension``
     (the extension required, and no core source: as gltf-transform writes it)."""
-    gltf, blob = _json_and_blob(path)
-    padded = blob + b"\0" * (-len(blob) % 4)
-    gltf["bufferViews"].append({"buffer": 0, "byteOffset": len(padded), "byteLength": len(data)})
-    gltf["images"].append({"bufferView": len(gltf["bufferViews"]) - 1, "mimeType": mime})
+    gltf, blob = read_glb(path)
+    view, blob = with_appended_image(gltf, blob, data)
+    gltf["images"].append({"bufferView": view, "mimeType": mime})
     texture = gltf["textures"][0]
     del texture["source"]
     texture["extensions"] = {extension: {"source": len(gltf["images"]) - 1}}
     for key in ("extensionsUsed", "extensionsRequired"):
         gltf[key] = [*gltf.get(key, []), extension]
-    blob = padded + data + b"\0" * (-len(data) % 4)
-    gltf["buffers"][0]["byteLength"] = len(blob)
-    written = pygltflib.GLTF2.from_json(json.dumps(gltf))
-    written.set_binary_blob(blob)
-    written.save_binary(str(out))
-    return out
+    return write_glb(out, gltf, blob)
 
 
 def _textured_asset(tmp_path: Path) -> Path:
     """The rich asset with a 16x16 texture of distinct colours (the red 4x4 one would hide a
     decoder that reads the wrong texels)."""
-    path = procedural.rich_asset(tmp_path / "rich.glb")
-    gltf, blob = _json_and_blob(path)
+    gltf, blob = read_glb(procedural.rich_asset(tmp_path / "rich.glb"))
     rng = np.random.default_rng(18)
     pixels = np.concatenate([rng.integers(0, 256, (16, 16, 3)), np.full((16, 16, 1), 255)], axis=2).astype(np.uint8)
     png = io.BytesIO()
     Image.fromarray(pixels).save(png, format="PNG")
-    view = gltf["bufferViews"][gltf["images"][0]["bufferView"]]
-    padded = blob + b"\0" * (-len(blob) % 4)
-    view.update(byteOffset=len(padded), byteLength=len(png.getvalue()))
-    blob = padded + png.getvalue() + b"\0" * (-len(png.getvalue()) % 4)
-    gltf["buffers"][0]["byteLength"] = len(blob)
-    written = pygltflib.GLTF2.from_json(json.dumps(gltf))
-    written.set_binary_blob(blob)
-    out = tmp_path / "textured.glb"
-    written.save_binary(str(out))
-    return out
+    gltf["images"][0]["bufferView"], blob = with_appended_image(gltf, blob, png.getvalue())
+    return write_glb(tmp_path / "textured.glb", gltf, blob)
 
 
 def _image_bytes(path: Path, image: int) -> bytes:
-    gltf, blob = _json_and_blob(path)
-    view = gltf["bufferViews"][gltf["images"][image]["bufferView"]]
-    return blob[view.get("byteOffset", 0) : view.get("byteOffset", 0) + view["byteLength"]]
+    return image_bytes(*read_glb(path), image)
 
 
 def test_a_webp_texture_previews_as_its_png(tmp_path):
@@ -102,7 +79,7 @@ def test_ktx2_is_carried_by_apply_and_refused_with_advice_by_the_preview(tmp_pat
     asset = extrutool.apply(compressed, emap, depth=0.05, materials=["panel"])
     # The Khronos validator (2.0.0-dev.3.10) does not know KTX2: it warns on any basisu image.
     out = deliberately_invalid(extrutool.save_asset(asset, tmp_path / "applied.glb"))
-    gltf, _ = _json_and_blob(out)
+    gltf, _ = read_glb(out)
     assert "KHR_texture_basisu" in gltf["extensionsRequired"]
     carried = gltf["textures"][0]["extensions"]["KHR_texture_basisu"]["source"]
     assert _image_bytes(out, carried) == ktx2

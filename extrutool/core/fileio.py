@@ -16,6 +16,9 @@ from pathlib import Path
 from extrutool.core import limits
 from extrutool.core.errors import InputError, UsageError
 
+#: The suffixes of glTF files (binary and JSON).
+GLTF_FILE_SUFFIXES = (".glb", ".gltf")
+
 
 def readable_file(path: str | os.PathLike[str]) -> Path:
     """Return ``path`` as a Path after checking that it is a non-empty regular file."""

@@ -188,9 +188,54 @@ def check_image_header(path: str | os.PathLike[str], origin: str | os.PathLike[s
             image_input.close()
 
 
+#: The image formats a glTF may hold (the core's PNG and JPEG; WebP and KTX2 through
+#: extensions), by their first bytes: MIME type, and the suffix OpenImageIO decodes them by.
+_IMAGE_SIGNATURES = (
+    (b"\x89PNG\r\n\x1a\n", "image/png", ".png"),
+    (b"\xff\xd8\xff", "image/jpeg", ".jpg"),
+    (b"\xabKTX 20\xbb\r\n\x1a\n", "image/ktx2", ".ktx2"),
+)
+CORE_IMAGE_TYPES = ("image/png", "image/jpeg")
+
+
+def image_mime(data: bytes) -> str | None:
+    """The MIME type of an encoded image from its first bytes (PNG, JPEG, WebP, KTX2), or None."""
+    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
+        return "image/webp"
+    return next((mime for magic, mime, _ in _IMAGE_SIGNATURES if data.startswith(magic)), None)
+
+
+def image_dimensions(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a PNG's or WebP's header, without decoding it; None for other data
+    or a header too short to say."""
+    mime = image_mime(data)
+    if mime == "image/png" and len(data) >= 24 and data[12:16] == b"IHDR":
+        return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if mime != "image/webp" or len(data) < 30:
+        return None
+    chunk = data[12:16]
+    if chunk == b"VP8 " and data[23:26] == b"\x9d\x01\x2a":  # lossy: 14-bit sizes after the start code
+        return int.from_bytes(data[26:28], "little") & 0x3FFF, int.from_bytes(data[28:30], "little") & 0x3FFF
+    if chunk == b"VP8L" and data[20] == 0x2F:  # lossless: 14-bit sizes minus one, packed
+        bits = int.from_bytes(data[21:25], "little")
+        return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1
+    if chunk == b"VP8X":  # extended: 24-bit canvas sizes minus one
+        return int.from_bytes(data[24:27], "little") + 1, int.from_bytes(data[27:30], "little") + 1
+    return None
+
+
+def image_suffix(data: bytes) -> str:
+    """The file suffix OpenImageIO decodes ``data`` by (its format's; JPEG's when unknown, which
+    then fails as a damaged JPEG would)."""
+    mime = image_mime(data)
+    if mime == "image/webp":
+        return ".webp"
+    return next((suffix for _, known, suffix in _IMAGE_SIGNATURES if known == mime), ".jpg")
+
+
 def check_image_bytes(data: bytes, origin: str | os.PathLike[str], what: str) -> None:
     """:func:`check_image_header` for an image held in memory (a glTF's embedded image)."""
-    suffix = ".png" if data[:8] == b"\x89PNG\r\n\x1a\n" else ".jpg"
+    suffix = image_suffix(data)
     with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
         tmp = Path(folder) / f"embedded{suffix}"
         tmp.write_bytes(data)

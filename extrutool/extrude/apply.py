@@ -28,6 +28,7 @@ from extrutool.gltf.attach import attach_extrusion, targeted_primitives
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import Document, empty_document, load_document, triangle_primitives
 from extrutool.gltf.extras import CHART_MODES, DEFAULT_BASE_COLOR, DEFAULT_CHARTS, ExtrusionMaterial
+from extrutool.gltf.links import repair_map_links
 from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import scene_nodes
 from extrutool.unwrap.options import UnwrapOptions
@@ -198,7 +199,7 @@ def apply(
         raise UsageError(f"UV set must be 0 to 7, got {uv_set!r}")
     if charts not in CHART_MODES:
         raise UsageError(f"charts must be one of {', '.join(CHART_MODES)}, got {charts!r}")
-    document = _document(mesh)
+    document = _document(mesh, materials)
     emap = extrusion_map if isinstance(extrusion_map, (ExtrusionMap, MapAtlas)) else load_any_map(extrusion_map)
     first = next(iter(emap.maps.values())) if isinstance(emap, MapAtlas) else emap
     if unwrap is True:
@@ -306,14 +307,21 @@ def smallest_extent(document: Document, materials: Sequence[str] | Mapping[str, 
     return float(solid.min()) if longest > 0 and len(solid) else None
 
 
-def _document(mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str]) -> Document:
+def _document(
+    mesh: SurfaceMesh | Sequence[SurfaceMesh] | str | os.PathLike[str],
+    materials: Sequence[str] | Mapping[str, str] | None,
+) -> Document:
     if isinstance(mesh, SurfaceMesh):
         return document_from_meshes([mesh])
     if isinstance(mesh, (str, os.PathLike)):
-        document = load_document(mesh)
+        document = load_document(mesh, repair_links=False)
         if not triangle_primitives(document):
             raise InputError("mesh has no triangles", document.origin)
         for _ in scene_nodes(document.reader()):  # the node tree and transforms, checked now
             pass
+        # The materials getting the new map need no repair: their links are about to be replaced,
+        # which is how an asset whose map another tool lost is mended.
+        targeted = {primitive.material for _, _, primitive in targeted_primitives(document, materials)}
+        repair_map_links(document, skip=targeted)
         return document
     return document_from_meshes(list(mesh))

@@ -44,6 +44,7 @@ from extrutool.gltf.extras import (
     DEFAULT_CHARTS,
     DEFAULT_ROUGHNESS,
     EXTRAS_KEY,
+    MAP_TEXTURE_NAMES,
     ExtrusionMaterial,
     material_from_extras,
 )
@@ -239,7 +240,10 @@ def attach_extrusion(
     gltf.samplers.append(pygltflib.Sampler(magFilter=NEAREST, minFilter=NEAREST, wrapS=REPEAT, wrapT=REPEAT))
     exact = len(gltf.samplers) - 1
     map_texture = _texture(
-        document, document.add_png(images.extrusion, "extrusion map", images.metadata), exact, "extrusion map"
+        document,
+        document.add_png(images.extrusion, MAP_TEXTURE_NAMES["extrusionMap"], images.metadata),
+        exact,
+        MAP_TEXTURE_NAMES["extrusionMap"],
     )
     map_digest = texel_digest(images.extrusion)  # the link's identity: readers check it (identity.py)
     mask_texture = None
@@ -286,7 +290,12 @@ def attach_extrusion(
             )
             clamped = len(gltf.samplers) - 1
             for index, chart in sorted(chart_maps.items()):
-                chart_textures[index] = _texture(document, document.add_png(chart, "chart map"), clamped, "chart map")
+                chart_textures[index] = _texture(
+                    document,
+                    document.add_png(chart, MAP_TEXTURE_NAMES["chartMap"]),
+                    clamped,
+                    MAP_TEXTURE_NAMES["chartMap"],
+                )
                 chart_digests[index] = texel_digest(chart)
     with_our_normals: set[int] = set()
     for index, chosen_by in sorted(targets.items()):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pygltflib
 
 from extrutool.core import limits
-from extrutool.core.images import check_image_bytes
+from extrutool.core.images import CORE_IMAGE_TYPES, check_image_bytes, image_mime
 from extrutool.gltf.constants import SUPPORTED_REQUIRED_EXTENSIONS, TRIANGLE_MODES, UNSUPPORTED_EXTENSION_ADVICE
 from extrutool.gltf.extras import material_from_extras
 from extrutool.gltf.nodes import primitive_mesh, scene_nodes
@@ -62,9 +62,9 @@ def check_asset_input(reader: GltfReader) -> None:
         pass  # transforms and hierarchy (no cycles, no shared children)
     for index in range(len(gltf.images or [])):  # carried into the output: readable, within limits
         data = reader.image_bytes(index)
-        # PNG and JPEG, the formats glTF's core allows, are checked; others (KTX2, WebP through
-        # extensions) pass through as they are, never decoded here, bounded by the file limit.
-        if data[:8] == b"\x89PNG\r\n\x1a\n" or data[:3] == b"\xff\xd8\xff":
+        # Checked from their headers: PNG, JPEG and WebP, which readers decode; KTX2 (which
+        # OpenImageIO cannot read) passes through as it is, bounded by the file limit.
+        if image_mime(data) in (*CORE_IMAGE_TYPES, "image/webp"):
             check_image_bytes(data, reader.origin, f"image {index}")
     check_triangle_budget(reader, [primitive for mesh in gltf.meshes or [] for primitive in mesh.primitives])
     triangles = 0

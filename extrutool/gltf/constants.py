@@ -1,5 +1,6 @@
-"""glTF 2.0's numeric codes, the extension names extrutool reads or writes, and the glTF file
-suffixes, declared once."""
+"""glTF 2.0's numeric codes and the extension names extrutool reads or writes, declared once.
+(The glTF file suffixes are :data:`extrutool.core.fileio.GLTF_FILE_SUFFIXES`: checking a path
+needs no numpy.)"""
 
 import numpy as np
 
@@ -84,7 +85,6 @@ UNSUPPORTED_EXTENSION_ADVICE = {
     "(extrutool gltf-transform metalrough IN OUT)",
 }
 
-GLTF_SUFFIXES = (".glb", ".gltf")
 
 #: Materials, as the preview reads them (extrutool.gltf.materials), declared here so that the
 #: renderer's feature key names them without loading the glTF reader.

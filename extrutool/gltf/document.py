@@ -24,22 +24,21 @@ import pygltflib
 
 from extrutool._version import __version__
 from extrutool.core.errors import InputError, UsageError
-from extrutool.core.fileio import readable_file, write_bytes_atomic
-from extrutool.core.images import encode_image
+from extrutool.core.fileio import GLTF_FILE_SUFFIXES, readable_file, write_bytes_atomic
+from extrutool.core.images import encode_image, image_mime
 from extrutool.gltf.checks import check_asset_input, unsupported_extensions_problem
 from extrutool.gltf.compression import decompressed
 from extrutool.gltf.constants import (
     ARRAY_BUFFER,
     CARRIED_REQUIRED_EXTENSIONS,
     COMPONENT_DTYPES,
-    GLTF_SUFFIXES,
     TRIANGLE_MODES,
 )
 from extrutool.gltf.links import repair_map_links
 from extrutool.gltf.reader import GltfReader, read_gltf_file
 
 MESH_FILE_SUFFIXES = (".obj", ".ply", ".stl")
-INPUT_SUFFIXES = GLTF_SUFFIXES + MESH_FILE_SUFFIXES
+INPUT_SUFFIXES = GLTF_FILE_SUFFIXES + MESH_FILE_SUFFIXES
 
 _COMPONENT_TYPES = {np.dtype(dtype): code for code, dtype in COMPONENT_DTYPES.items()}
 _KINDS = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4", 16: "MAT4"}
@@ -275,18 +274,6 @@ def empty_document(origin: str | os.PathLike[str] = "asset.glb") -> Document:
     return Document(gltf, bytearray(), Path(origin))
 
 
-def _mime(data: bytes) -> str:
-    if data[:8] == b"\x89PNG\r\n\x1a\n":
-        return "image/png"
-    if data[:3] == b"\xff\xd8\xff":
-        return "image/jpeg"
-    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
-        return "image/webp"
-    if data[:12] == b"\xabKTX 20\xbb\r\n\x1a\n":
-        return "image/ktx2"
-    return "application/octet-stream"
-
-
 def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Document:
     """Move every bufferView and image of ``gltf`` into one new binary buffer."""
     if not gltf.asset or not str(gltf.asset.version).startswith("2."):
@@ -312,7 +299,7 @@ def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Do
     for image, data in zip(gltf.images or [], image_data, strict=True):
         if image.bufferView is None:
             image.bufferView, image.uri = document.add_view(data), None
-            image.mimeType = image.mimeType or _mime(data)
+            image.mimeType = image.mimeType or image_mime(data) or "application/octet-stream"
     gltf.buffers[0].byteLength = len(document.blob)
     for name in ("accessors", "bufferViews", "images", "materials", "meshes", "nodes", "textures", "samplers"):
         if getattr(gltf, name) is None:
@@ -320,13 +307,16 @@ def _consolidated(gltf: pygltflib.GLTF2, blob: bytes | None, origin: Path) -> Do
     return document
 
 
-def load_document(path: str | os.PathLike[str]) -> Document:
-    """Read any supported input as a :class:`Document` (OBJ, PLY and STL through trimesh)."""
+def load_document(path: str | os.PathLike[str], *, repair_links: bool = True) -> Document:
+    """Read any supported input as a :class:`Document` (OBJ, PLY and STL through trimesh).
+    ``repair_links``: repair, or refuse, the extrutool materials' stale map links now
+    (:func:`~extrutool.gltf.links.repair_map_links`); ``apply`` does it itself once it knows
+    which materials it gives a new map."""
     p = readable_file(path)
     suffix = p.suffix.lower()
     if suffix not in INPUT_SUFFIXES:
         raise UsageError(f"unsupported mesh type {suffix or '(none)'}: use one of {', '.join(INPUT_SUFFIXES)}", p)
-    if suffix in GLTF_SUFFIXES:
+    if suffix in GLTF_FILE_SUFFIXES:
         gltf, blob = read_gltf_file(p)
         # Images in formats extrutool cannot decode are carried into the output as they are.
         problem = unsupported_extensions_problem(gltf, carried=CARRIED_REQUIRED_EXTENSIONS)
@@ -339,7 +329,8 @@ def load_document(path: str | os.PathLike[str]) -> Document:
     source = _input_json(p, gltf)  # before _consolidated changes gltf
     document = _consolidated(gltf, blob, p)
     document.source = source
-    repair_map_links(document)  # before any step: the links it writes back must be sound
+    if repair_links:  # before any step: the links it writes back must be sound
+        repair_map_links(document)
     return document
 
 

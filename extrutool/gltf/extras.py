@@ -19,6 +19,8 @@ from extrutool.core.march import DEFAULT_MAX_STEPS, MAX_STEPS_LIMIT
 from extrutool.gltf.identity import DIGEST_ALGORITHM, is_digest
 
 EXTRAS_KEY = "extrutool"
+#: The names ``apply`` gives the textures of the maps the extras link to (by link field).
+MAP_TEXTURE_NAMES = {"extrusionMap": "extrusion map", "chartMap": "chart map"}
 #: The material fields ``apply`` may fill with a fallback texture for plain viewers, as the
 #: ``fallbacks`` object of the extras names them.
 FALLBACK_FIELDS = ("baseColorTexture", "normalTexture")
@@ -260,10 +262,15 @@ def material_from_extras(
 
 
 def _fallbacks(data: dict, fail: Callable[[str], InputError]) -> dict[str, str]:
+    """The ``fallbacks`` digests of the fields this extrutool knows; others a later one may add
+    are passed over (a fallback it does not know is drawn as the material's own: still sound)."""
     given = data.get("fallbacks", {})
-    if not isinstance(given, dict) or not all(field in FALLBACK_FIELDS and is_digest(v) for field, v in given.items()):
+    if not isinstance(given, dict):
+        raise fail("fallbacks must be an object")
+    known = {field: digest for field, digest in given.items() if field in FALLBACK_FIELDS}
+    if not all(is_digest(digest) for digest in known.values()):
         raise fail(f"fallbacks must map {' or '.join(FALLBACK_FIELDS)} to a '{DIGEST_ALGORITHM}:' digest")
-    return dict(given)
+    return known
 
 
 def _digest(link: dict, field: str, fail: Callable[[str], InputError]) -> str | None:

@@ -9,7 +9,7 @@ image but renumbered it) and uses it with a :class:`MapLinkWarning`, and where n
 the map is gone and the reader stops with a message saying why and what to do.
 
 The digest is of the decoded texels, not the file's bytes, so a lossless re-encoding (another
-PNG compressor, palette or grey PNGs, a dropped opaque alpha) keeps the identity, while any
+PNG compressor, palette or grey PNGs, lossless WebP, a dropped opaque alpha) keeps the identity, while any
 change to a texel, resampling or lossy compression loses it.
 """
 
@@ -17,21 +17,25 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
 
 from extrutool.core.errors import ExtrutoolWarning, InputError
-from extrutool.gltf.reader import GltfReader
+from extrutool.core.images import image_dimensions, image_mime
+from extrutool.gltf.reader import GltfReader, texture_image
 
 DIGEST_ALGORITHM = "sha256"
 _DIGEST = re.compile(rf"{DIGEST_ALGORITHM}:[0-9a-f]{{64}}")
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: What to tell a user whose maps a tool renumbered or dropped.
 REWRITE_CAUSE = "the asset was probably rewritten by a tool that does not know extrutool's extras"
-REWRITE_FIX = (
-    "run glTF Transform as 'extrutool gltf-transform ...' (or with js/gltf-transform's --config), "
-    "or apply the map again"
+#: How to repair a stale link (the map is still in the asset).
+REPAIR_FIX = "'extrutool gltf-transform copy IN OUT', or applying the map again, repairs the link"
+#: What to do when the map is gone (nothing in the asset holds its texels any more).
+REDO_FIX = (
+    "run that tool again on the asset as it was before, as 'extrutool gltf-transform ...' (or with "
+    "js/gltf-transform's --config), or apply the map again"
 )
 
 
@@ -83,14 +87,22 @@ class LinkedImage(NamedTuple):
     stale: str | None = None
 
 
-def find_linked_image(reader: GltfReader, label: str, field: str, index: int, digest: str) -> LinkedImage:
+def find_linked_image(
+    reader: GltfReader,
+    label: str,
+    field: str,
+    index: int,
+    digest: str,
+    fits: Callable[[int, int], bool] | None = None,
+) -> LinkedImage:
     """The image ``extras.extrutool.<field>`` of material ``label`` links to: texture
     ``index``'s when its texels have ``digest``, else the asset's image that has it; an
-    :class:`InputError` saying why and what to do when none has."""
+    :class:`InputError` saying why and what to do when none has. ``fits(width, height)`` says
+    which image sizes could be the map's, so that only those are decoded in the search."""
     gltf = reader.gltf
     textures, image_count = gltf.textures or [], len(gltf.images or [])
     where = f"{label}: extras.extrutool.{field}.index {index}"
-    named = textures[index].source if 0 <= index < len(textures) else None
+    named = texture_image(textures[index]) if 0 <= index < len(textures) else None
     if not 0 <= index < len(textures):
         found_there = f"names no texture (the asset has {len(textures)})"
     elif named is None or not 0 <= named < image_count:
@@ -99,34 +111,50 @@ def find_linked_image(reader: GltfReader, label: str, field: str, index: int, di
         reader.image_bytes(named)  # an image the file cannot even deliver is that problem, said as such
         try:
             pixels = reader.image_pixels(named)
-        except InputError as error:  # a format extrutool does not decode (KTX2, WebP, ...), or damage
+        except InputError as error:  # a format extrutool does not decode (KTX2, AVIF), or damage
             found_there = f"names an image extrutool cannot decode ({error.message})"
         else:
             if texel_digest(pixels) == digest:
                 return LinkedImage(named, pixels)
             found_there = "names an image with other texels"
     for candidate in range(image_count):
-        if candidate == named or _signature(reader, candidate) != _PNG_SIGNATURE:
-            continue  # the maps are lossless PNGs; nothing else can hold their texels
-        pixels = _pixels_or_none(reader, candidate)
-        if pixels is not None and texel_digest(pixels) == digest:
-            return LinkedImage(candidate, pixels, f"{where} {found_there}; image {candidate} has the map's digest")
+        if candidate != named and _could_be_the_map(reader, candidate, fits):
+            pixels = _pixels_or_none(reader, candidate)
+            if pixels is not None and texel_digest(pixels) == digest:
+                return LinkedImage(candidate, pixels, f"{where} {found_there}; image {candidate} has the map's digest")
     raise InputError(
         f"{where} {found_there}, and no image of the asset has the map's digest: the map is gone "
-        f"({REWRITE_CAUSE}); {REWRITE_FIX}",
+        f"({REWRITE_CAUSE}); {REDO_FIX}",
         reader.origin,
     )
 
 
-def _signature(reader: GltfReader, image: int) -> bytes:
+def map_image_fits(
+    map_size: tuple[int, int], map_region: tuple[int, int, int, int] | None
+) -> Callable[[int, int], bool]:
+    """Which image sizes can hold an extrusion map of ``map_size`` texels: that size, or, for a
+    tile of an atlas, any image covering its ``map_region``."""
+    if map_region is None:
+        return lambda width, height: (width, height) == tuple(map_size)
+    x, y, w, h = map_region
+    return lambda width, height: width >= x + w and height >= y + h
+
+
+def _could_be_the_map(reader: GltfReader, image: int, fits: Callable[[int, int], bool] | None) -> bool:
+    """Whether image ``image`` may hold the map's texels, from its first bytes: a lossless
+    format (PNG; WebP, which may be lossless) of a size ``fits`` allows."""
     try:
-        return reader.image_bytes(image)[:8]
+        data = reader.image_bytes(image)
     except InputError:  # an image whose file is missing holds no map either
-        return b""
+        return False
+    if image_mime(data) not in ("image/png", "image/webp"):
+        return False
+    size = image_dimensions(data)
+    return fits is None or (size is not None and fits(*size))
 
 
 def _pixels_or_none(reader: GltfReader, image: int) -> np.ndarray | None:
     try:
-        return reader.image_pixels(image)
+        return reader.image_pixels(image, keep=False)  # looked at once: a hostile asset's many images are not held
     except InputError:
         return None

@@ -214,17 +214,17 @@ def _compressed_gltf_meshes(path: Path) -> list[SurfaceMesh] | None:
         return None
     reader = GltfReader(gltf, path, blob)
     placed = [
-        (reader.item(gltf.meshes, node.mesh, "mesh"), matrix)
+        (node.mesh, reader.item(gltf.meshes, node.mesh, "mesh"), matrix)
         for _, node, matrix in scene_nodes(reader)
         if node.mesh is not None
     ]
-    check_triangle_budget(reader, [primitive for mesh, _ in placed for primitive in mesh.primitives])
+    check_triangle_budget(reader, [primitive for _, mesh, _ in placed for primitive in mesh.primitives])
     meshes = []
-    for mesh, matrix in placed:
+    for mesh_index, mesh, matrix in placed:
         for number, primitive in enumerate(mesh.primitives):
             if primitive.mode not in TRIANGLE_MODES:
                 continue
-            name = f"{mesh.name or gltf.meshes.index(mesh)}/{number}"
+            name = f"{mesh.name or mesh_index}/{number}"
             if primitive.attributes is None or primitive.attributes.TEXCOORD_0 is None:
                 raise InputError(f"mesh {name!r} has no texture coordinates (TEXCOORD_0); unwrap it first", path)
             meshes.append(primitive_mesh(reader, primitive, None, name).transformed(matrix))

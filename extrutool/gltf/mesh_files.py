@@ -15,7 +15,7 @@ import pygltflib
 
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import check_file_size
-from extrutool.core.images import check_image_bytes, check_image_header
+from extrutool.core.images import CORE_IMAGE_TYPES, check_image_bytes, check_image_header, image_mime
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import Document, empty_document
 from extrutool.gltf.mesh import checked_arrays, decode_mesh_text, given_normals, load_trimesh_scene, vertex_normals
@@ -147,10 +147,6 @@ def _obj_material(document: Document, material: object, textured: bool, path: Pa
     return len(document.gltf.materials) - 1
 
 
-#: The image formats glTF's core holds, by their first bytes: carried as they are.
-_CORE_IMAGE_TYPES = ((b"\x89PNG\r\n\x1a\n", "image/png"), (b"\xff\xd8\xff", "image/jpeg"))
-
-
 def _carried_texture(document: Document, path: Path, name: object, carried: dict[Path, int]) -> int | None:
     """The texture file trimesh decoded (``name`` as the MTL gives it) as an image holding the
     file's own bytes, checked as every carried image is (file size, header within the image
@@ -163,8 +159,8 @@ def _carried_texture(document: Document, path: Path, name: object, carried: dict
         return carried[texture]
     check_file_size(texture, path, f"texture {name!r}")
     data = texture.read_bytes()
-    mime = next((mime for magic, mime in _CORE_IMAGE_TYPES if data.startswith(magic)), None)
-    if mime is None:
+    mime = image_mime(data)
+    if mime not in CORE_IMAGE_TYPES:  # glTF's core holds these as they are; others are converted
         return None
     check_image_bytes(data, path, f"texture {name!r}")  # the bytes carried, not the file read earlier
     document.gltf.images.append(pygltflib.Image(bufferView=document.add_view(data), mimeType=mime, name="diffuse"))

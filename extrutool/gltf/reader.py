@@ -18,7 +18,7 @@ import pygltflib
 from extrutool.core import limits
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import check_file_size, misnamed, readable_file
-from extrutool.core.images import decode_image_bytes
+from extrutool.core.images import decode_image_bytes, image_suffix
 from extrutool.gltf.compression import decode_meshopt_view, is_fallback_buffer, meshopt_extension
 from extrutool.gltf.constants import ACCESSOR_WIDTHS, COMPONENT_DTYPES, TEXTURE_WEBP
 from extrutool.gltf.schema import check_document_types
@@ -225,15 +225,19 @@ class GltfReader:
         texture = self.item(self.gltf.textures, texture_index, "texture")
         return self.image_pixels(texture_image(texture))
 
-    def image_pixels(self, image_index: int) -> np.ndarray:
+    def image_pixels(self, image_index: int, *, keep: bool = True) -> np.ndarray:
         """The decoded pixels of image ``image_index``: uint8 levels for an 8-bit image (its
-        exact stored levels), float32 in [0, 1] for a 16-bit one."""
+        exact stored levels), float32 in [0, 1] for a 16-bit one. Kept for the next call unless
+        ``keep`` is false (an image looked at once, such as a candidate for a lost map)."""
         cache = self.__dict__.setdefault("_decoded_images", {})
-        if image_index not in cache:
-            data = self.image_bytes(image_index)
-            image = decode_image_bytes(data, _image_suffix(data), self.origin)
-            cache[image_index] = np.rint(image.pixels * 255.0).astype(np.uint8) if image.bits == 8 else image.pixels
-        return cache[image_index]
+        if image_index in cache:
+            return cache[image_index]
+        data = self.image_bytes(image_index)
+        image = decode_image_bytes(data, image_suffix(data), self.origin)
+        pixels = np.rint(image.pixels * 255.0).astype(np.uint8) if image.bits == 8 else image.pixels
+        if keep:
+            cache[image_index] = pixels
+        return pixels
 
 
 def texture_image(texture: pygltflib.Texture) -> int | None:
@@ -244,15 +248,6 @@ def texture_image(texture: pygltflib.Texture) -> int | None:
     if isinstance(source, int) and not isinstance(source, bool):
         return source
     return texture.source
-
-
-def _image_suffix(data: bytes) -> str:
-    """The file suffix OpenImageIO needs to decode ``data`` (PNG, WebP, else JPEG)."""
-    if data[:8] == b"\x89PNG\r\n\x1a\n":
-        return ".png"
-    if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
-        return ".webp"
-    return ".jpg"
 
 
 def finite_numbers(value: object, count: int) -> np.ndarray | None:

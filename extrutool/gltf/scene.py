@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import partial
 
@@ -26,10 +26,11 @@ from extrutool.gltf.constants import TRIANGLE_MODES
 from extrutool.gltf.extras import ExtrusionMaterial, material_from_extras
 from extrutool.gltf.fallback import FALLBACK_SLOT_FIELDS, is_fallback_texture
 from extrutool.gltf.identity import (
+    REPAIR_FIX,
     REWRITE_CAUSE,
-    REWRITE_FIX,
     MapLinkWarning,
     find_linked_image,
+    map_image_fits,
     rgba_texels,
     texel_digest,
 )
@@ -116,8 +117,9 @@ def resolve_material(reader: GltfReader, index: int | None) -> ResolvedMaterial:
     if parsed is None:
         return ResolvedMaterial(surface)
     surface = _without_fallback(reader, surface, parsed.fallbacks)
-    label = f"material {material.name!r}"
-    map_pixels = _linked_pixels(reader, label, "extrusionMap", parsed.map_texture, parsed.map_digest)
+    label = material_label(material, index)
+    fits = map_image_fits(parsed.material.map_size, parsed.material.map_region)
+    map_pixels = _linked_pixels(reader, label, "extrusionMap", parsed.map_texture, parsed.map_digest, fits)
     chart = None
     if parsed.chart_texture is not None:
         chart_pixels = _linked_pixels(reader, label, "chartMap", parsed.chart_texture, parsed.chart_digest)
@@ -127,16 +129,24 @@ def resolve_material(reader: GltfReader, index: int | None) -> ResolvedMaterial:
     )
 
 
-def _linked_pixels(reader: GltfReader, label: str, field: str, texture: int, digest: str | None) -> np.ndarray:
+def _linked_pixels(
+    reader: GltfReader,
+    label: str,
+    field: str,
+    texture: int,
+    digest: str | None,
+    fits: Callable[[int, int], bool] | None = None,
+) -> np.ndarray:
     """The pixels of the map ``extras.extrutool.<field>`` links to: checked against its digest
-    and found again by it when the index went stale (:mod:`extrutool.gltf.identity`). A link
-    written before maps carried a digest can only be trusted."""
+    and found again by it when the index went stale (:mod:`extrutool.gltf.identity`; ``fits``
+    the image sizes that can be the map's). A link written before maps carried a digest can
+    only be trusted."""
     if digest is None:
         return reader.texture_pixels(texture)
-    found = find_linked_image(reader, label, field, texture, digest)
+    found = find_linked_image(reader, label, field, texture, digest, fits)
     if found.stale:
         warnings.warn(
-            f"{reader.origin}: {found.stale} and is used instead ({REWRITE_CAUSE}; {REWRITE_FIX} to repair the link)",
+            f"{reader.origin}: {found.stale} and is used instead ({REWRITE_CAUSE}; {REPAIR_FIX})",
             MapLinkWarning,
             stacklevel=2,
         )

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from extrutool.core.errors import ExtrutoolError, UsageError
+from extrutool.core.fileio import GLTF_FILE_SUFFIXES, check_output_path
 from extrutool.gltf.validate import find_node_modules
 
 CLI_PACKAGE = "@gltf-transform/cli"
@@ -138,9 +139,26 @@ def gltf_transform(args: Sequence[str]) -> int:
     """Run ``gltf-transform ARGS... --config <extrutool's>``; its output goes straight to this
     process's stdout and stderr. Returns the CLI's exit status (a signal's as a shell gives it,
     128 + the signal's number). Raises :class:`~extrutool.core.errors.UsageError` for a ``--config``
-    of the user's, and :class:`GltfTransformUnavailable` when node or a package is missing."""
+    of the user's or an output that is an input, and :class:`GltfTransformUnavailable` when node
+    or a package is missing. A run that fails removes the output it may have begun, unless that
+    file was there before."""
     command = gltf_transform_command(args)
+    output = _checked_output([str(word) for word in args])
+    existed = output is not None and output.exists()
     sys.stdout.flush()  # what this process printed comes before what the CLI prints
     sys.stderr.flush()
     status = subprocess.run(command, check=False).returncode
+    if status != 0 and output is not None and not existed:
+        output.unlink(missing_ok=True)  # a failed run leaves nothing behind, as extrutool's own commands
     return 128 + -status if status < 0 else status
+
+
+def _checked_output(args: list[str]) -> Path | None:
+    """The output of a command that reads and writes glTF files (``COMMAND IN... OUT``: the last
+    glTF path given), checked as extrutool's own commands check theirs: its folder exists and it
+    is none of the inputs (``copy a.glb a.glb`` would otherwise write over the asset it reads).
+    None for a command naming one file or none (``inspect``, ``validate``)."""
+    paths = [word for word in args if not word.startswith("-") and Path(word).suffix.lower() in GLTF_FILE_SUFFIXES]
+    if len(paths) < 2:
+        return None
+    return check_output_path(paths[-1], *paths[:-1])

@@ -19,8 +19,8 @@ import numpy as np
 from extrutool.core.camera import STANDARD_VIEWS, Camera, standard_view
 from extrutool.core.camera import orbit as orbit_cameras
 from extrutool.core.errors import UsageError
+from extrutool.core.fileio import GLTF_FILE_SUFFIXES
 from extrutool.extrude.apply import ExtrudedAsset, asset_to_glb
-from extrutool.gltf.constants import GLTF_SUFFIXES
 from extrutool.gltf.scene import Scene, load_scene
 from extrutool.render.options import DEFAULT_FOV_DEG, RenderOptions
 
@@ -34,7 +34,7 @@ def as_scene(asset: Scene | ExtrudedAsset | str | os.PathLike[str]) -> Scene:
             path = Path(folder) / "asset.glb"
             path.write_bytes(asset_to_glb(asset))
             return load_scene(path)
-    if Path(asset).suffix.lower() not in GLTF_SUFFIXES:
+    if Path(asset).suffix.lower() not in GLTF_FILE_SUFFIXES:
         raise UsageError("preview renders glTF: give a .glb or .gltf file (make one with 'extrutool apply')", asset)
     return load_scene(asset)
 

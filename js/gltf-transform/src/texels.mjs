@@ -85,9 +85,9 @@ async function decodePNG(bytes) {
 	// A colour key would need the decoder's choice of how to turn it into alpha; none is needed here.
 	if (transparency && colorType !== 3) return null;
 
-	const raw = await inflate(idat);
 	const rowBytes = Math.ceil((width * channels * depth) / 8);
-	if (raw.byteLength < height * (rowBytes + 1)) return null;
+	const raw = await inflate(idat, height * (rowBytes + 1));
+	if (!raw) return null;
 	const filterStride = Math.max(1, (channels * depth) / 8);
 	const rows = unfilter(raw, height, rowBytes, filterStride);
 	if (!rows) return null;
@@ -146,13 +146,31 @@ function paletteIndex(row, x, depth) {
 }
 
 /**
- * The zlib stream of the concatenated IDAT chunks, inflated.
+ * The first `length` bytes of the zlib stream of the concatenated IDAT chunks, inflated; null
+ * when the stream holds fewer or is damaged. Inflating stops there: a few bytes of IDAT that
+ * would inflate to gigabytes cost no more than the image's declared size.
  * @param {Uint8Array[]} chunks
- * @returns {Promise<Uint8Array>}
+ * @param {number} length
+ * @returns {Promise<Uint8Array | null>}
  */
-async function inflate(chunks) {
-	const stream = new Blob(chunks).stream().pipeThrough(new DecompressionStream('deflate'));
-	return new Uint8Array(await new Response(stream).arrayBuffer());
+async function inflate(chunks, length) {
+	const reader = new Blob(chunks).stream().pipeThrough(new DecompressionStream('deflate')).getReader();
+	const out = new Uint8Array(length);
+	let filled = 0;
+	try {
+		while (filled < length) {
+			const { done, value } = await reader.read();
+			if (done) return null;
+			const taken = Math.min(value.byteLength, length - filled);
+			out.set(value.subarray(0, taken), filled);
+			filled += taken;
+		}
+	} catch {
+		return null; // not a zlib stream
+	} finally {
+		reader.cancel().catch(() => {});
+	}
+	return out;
 }
 
 /**

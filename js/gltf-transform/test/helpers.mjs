@@ -30,7 +30,7 @@ function crc32(bytes) {
 	return (c ^ 0xffffffff) >>> 0;
 }
 
-function chunk(type, data) {
+export function chunk(type, data) {
 	const out = Buffer.alloc(12 + data.length);
 	out.writeUInt32BE(data.length, 0);
 	out.write(type, 4, 'ascii');

@@ -6,6 +6,7 @@ import assert from 'node:assert/strict';
 import fs from 'node:fs/promises';
 import os from 'node:os';
 import path from 'node:path';
+import zlib from 'node:zlib';
 import { after, before, describe, test } from 'node:test';
 import { Document, Logger, NodeIO } from '@gltf-transform/core';
 import { prune, textureCompress } from '@gltf-transform/functions';
@@ -16,6 +17,7 @@ import {
 	CapturingLogger,
 	OUR_NAME,
 	assertMapsKept,
+	chunk,
 	digestRGBA8,
 	encodePNG,
 	makeAsset,
@@ -95,6 +97,28 @@ describe('reading', () => {
 		for (let i = 0; i < 16; i++) rgba.set([...rgb.subarray(3 * i, 3 * i + 3), 255], 4 * i);
 		assert.equal(await texelDigest(encodePNG(4, 4, 3, rgb)), digestRGBA8(4, 4, rgba));
 		assert.equal(await texelDigest(new Uint8Array([1, 2, 3])), null);
+	});
+
+	test('inflating stops at the image\'s declared size: an IDAT that inflates to 256 MiB costs none of it', async () => {
+		const pixels = pattern(4, 2, 4, 9);
+		const raw = Buffer.alloc(2 * (4 * 4 + 1));
+		for (let y = 0; y < 2; y++) Buffer.from(pixels.subarray(y * 16, (y + 1) * 16)).copy(raw, y * 17 + 1);
+		const png = (data) => {
+			const ihdr = Buffer.alloc(13);
+			ihdr.writeUInt32BE(4, 0);
+			ihdr.writeUInt32BE(2, 4);
+			ihdr[8] = 8;
+			ihdr[9] = 6;
+			const signature = Buffer.from([0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a]);
+			const idat = chunk('IDAT', zlib.deflateSync(data, { level: 9 }));
+			return new Uint8Array(Buffer.concat([signature, chunk('IHDR', ihdr), idat, chunk('IEND', Buffer.alloc(0))]));
+		};
+		const bomb = png(Buffer.concat([raw, Buffer.alloc(256 << 20)]));
+		assert.ok(bomb.byteLength < 1 << 20, 'a small file');
+		const before = process.memoryUsage().arrayBuffers;
+		assert.equal(await texelDigest(bomb), digestRGBA8(4, 2, pixels));
+		assert.ok(process.memoryUsage().arrayBuffers - before < 64 << 20, 'the rest was never inflated into memory');
+		assert.equal(await texelDigest(png(raw.subarray(0, raw.byteLength - 1))), null, 'too few bytes: not a map');
 	});
 });
 
