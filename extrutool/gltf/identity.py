@@ -46,11 +46,12 @@ class MapLinkWarning(ExtrutoolWarning):
 
 def rgba_texels(pixels: np.ndarray) -> np.ndarray:
     """Decoded texture pixels (H x W x 1 to 4) as H x W x 4: grey replicated to RGB, and an
-    opaque alpha (255, or 1.0 for float) where the image has none."""
+    opaque alpha (the integer type's largest level, or 1.0 for float) where the image has none."""
     channels = pixels.shape[2]
     if channels == 4:
         return pixels
-    opaque = np.full((*pixels.shape[:2], 1), 255 if pixels.dtype == np.uint8 else 1.0, pixels.dtype)
+    top = np.iinfo(pixels.dtype).max if np.issubdtype(pixels.dtype, np.integer) else 1.0
+    opaque = np.full((*pixels.shape[:2], 1), top, pixels.dtype)
     grey = pixels[..., :1]
     rgb = pixels[..., :3] if channels == 3 else np.repeat(grey, 3, axis=2)
     alpha = pixels[..., 1:2] if channels == 2 else opaque

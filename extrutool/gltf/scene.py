@@ -15,7 +15,6 @@ from dataclasses import dataclass, field, replace
 from functools import partial
 
 import numpy as np
-import pygltflib
 
 from extrutool.core.camera import Camera
 from extrutool.core.errors import InputError
@@ -123,10 +122,8 @@ def resolve_material(reader: GltfReader, index: int | None) -> ResolvedMaterial:
     chart = None
     if parsed.chart_texture is not None:
         chart_pixels = _linked_pixels(reader, label, "chartMap", parsed.chart_texture, parsed.chart_digest)
-        chart = _chart_map(reader, material, parsed.chart_texture, chart_pixels)
-    return ResolvedMaterial(
-        surface, parsed.material, _extrusion_map(reader, material, parsed.material, map_pixels), chart
-    )
+        chart = _chart_map(reader, label, parsed.chart_texture, chart_pixels)
+    return ResolvedMaterial(surface, parsed.material, _extrusion_map(reader, label, parsed.material, map_pixels), chart)
 
 
 def _linked_pixels(
@@ -183,40 +180,38 @@ def _digest_of(reader: GltfReader, texture: int) -> str | None:
         return None  # the material reader reports an image it cannot decode, where it draws it
 
 
-def _chart_map(reader: GltfReader, material: pygltflib.Material, texture_index: int, pixels: np.ndarray) -> np.ndarray:
+def _chart_map(reader: GltfReader, label: str, texture_index: int, pixels: np.ndarray) -> np.ndarray:
     """The chart map's texels, checked: 8-bit RGBA, chart numbers in R and G (docs/format.md)."""
     if pixels.dtype != np.uint8 or pixels.shape[2] != 4:
-        raise InputError(f"material {material.name!r}: chart map must be an 8-bit RGBA image", reader.origin)
+        raise InputError(f"{label}: chart map must be an 8-bit RGBA image", reader.origin)
     # Its alpha is opaque everywhere: a texture that is not (a colour texture the link was
     # renumbered onto by another tool) would stop the march at made-up chart edges.
     if not (pixels[..., 3] == 255).all():
         raise InputError(
-            f"material {material.name!r}: chartMap texture {texture_index} is not a chart map (its alpha is not "
+            f"{label}: chartMap texture {texture_index} is not a chart map (its alpha is not "
             "opaque everywhere); was the asset's texture list rewritten by another tool?",
             reader.origin,
         )
     return pixels
 
 
-def _extrusion_map(
-    reader: GltfReader, material: pygltflib.Material, extrusion: ExtrusionMaterial, pixels: np.ndarray
-) -> np.ndarray:
+def _extrusion_map(reader: GltfReader, label: str, extrusion: ExtrusionMaterial, pixels: np.ndarray) -> np.ndarray:
     """The extrusion map's texels (its tile, on an atlas), checked against the extras."""
     p = reader.origin
     if extrusion.map_region is not None:  # a tile of an atlas
         x, y, w, h = extrusion.map_region
         if x + w > pixels.shape[1] or y + h > pixels.shape[0]:
             raise InputError(
-                f"material {material.name!r}: mapRegion {list(extrusion.map_region)} lies outside "
+                f"{label}: mapRegion {list(extrusion.map_region)} lies outside "
                 f"the {pixels.shape[1]}x{pixels.shape[0]} extrusion map",
                 p,
             )
         pixels = pixels[y : y + h, x : x + w]
     if pixels.shape[2] != 4:
-        raise InputError(f"material {material.name!r}: extrusion map must be RGBA", p)
+        raise InputError(f"{label}: extrusion map must be RGBA", p)
     if (pixels.shape[1], pixels.shape[0]) != extrusion.map_size:
         raise InputError(
-            f"material {material.name!r}: extrusion map is {pixels.shape[1]}x{pixels.shape[0]}, "
+            f"{label}: extrusion map is {pixels.shape[1]}x{pixels.shape[0]}, "
             f"extras say {extrusion.map_size[0]}x{extrusion.map_size[1]}",
             p,
         )
