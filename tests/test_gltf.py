@@ -254,7 +254,10 @@ VALID_DOCUMENT = {
         (lambda d: d["meshes"][0]["primitives"][0]["targets"][0].update(NORMAL="x"), "targets[0].NORMAL must be"),
         (lambda d: d["nodes"][0].update(children=[0, None]), "not a valid glTF file"),
         (lambda d: d["scenes"][0].update(nodes=[0, -1]), "scenes[0].nodes[1] must be a non-negative integer"),
-        (lambda d: d["materials"][0].update(alphaCutoff=float("nan")), "alphaCutoff must be a finite number"),
+        (
+            lambda d: d["materials"][0].update(alphaCutoff=float("nan")),
+            "not a valid glTF file (NaN is not a JSON number)",
+        ),
         (lambda d: d["cameras"][0].update(perspective=[0.7]), "not a valid glTF file"),
     ],
 )

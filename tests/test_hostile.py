@@ -284,3 +284,62 @@ def test_validate_reads_resources_inside_the_asset_folder(gltf_validator, tmp_pa
     assert main(["validate", "--json", str(tmp_path / "quad.gltf")]) == 0, capfd.readouterr()
     report = json.loads(capfd.readouterr().out)
     assert report["errors"] == 0 and report["extrusion_materials"] == 1
+
+
+def _quad_gltf_with(folder: Path, name: str, tail: str) -> Path:
+    """The good quad as a .gltf (its buffer a data URI) with ``tail`` as its top-level extras."""
+    import pygltflib
+
+    gltf = pygltflib.GLTF2().load(str(GOOD / "quad.glb"))
+    blob = gltf.binary_blob()
+    document = json.loads(gltf.to_json())
+    document["buffers"][0]["uri"] = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
+    text = json.dumps(document)
+    path = folder / name
+    path.write_text(text[:-1] + f', "extras": {tail}}}')
+    return deliberately_invalid(path)
+
+
+@pytest.mark.parametrize(
+    ("name", "tail", "says"),
+    [
+        ("deep.gltf", "[" * 200_000 + "]" * 200_000, "JSON nests more than 100 levels deep"),
+        ("deep-for-deepcopy.gltf", "[" * 600 + "]" * 600, "JSON nests more than 100 levels deep"),
+        ("nan.gltf", '{"weight": NaN}', "NaN is not a JSON number"),
+        ("infinity.gltf", '{"weight": -Infinity}', "-Infinity is not a JSON number"),
+    ],
+)
+def test_json_that_python_parses_but_glTF_forbids_is_refused_in_one_line(gl, tmp_path, capfd, name, tail, says):
+    """Nesting thousands deep ended in a RecursionError traceback (json, then copy.deepcopy in
+    apply); NaN and Infinity, which Python's parser accepts, passed preview and crashed apply's writer."""
+    path = _quad_gltf_with(tmp_path, name, tail)
+    for argv in (
+        ["preview", str(path), "-o", str(tmp_path / "p.png"), "--size", "32x32"],
+        ["apply", str(path), "-m", str(GOOD / "map.png"), "-o", str(tmp_path / "a.glb"), "--depth", "0.05"],
+        ["validate", str(path)],
+    ):
+        status = main(argv)
+        err = capfd.readouterr().err.strip().splitlines()
+        assert status == 1 and len(err) == 1 and says in err[0] and name in err[0], (argv[0], err)
+    assert not (tmp_path / "p.png").exists() and not (tmp_path / "a.glb").exists()
+
+
+def test_validate_refuses_a_fifo_for_a_buffer_rather_than_wait_on_it(gltf_validator, tmp_path):
+    """node would block reading a FIFO until the validator's time limit; it is no regular file."""
+    import pygltflib
+
+    gltf = pygltflib.GLTF2().load(str(GOOD / "quad.glb"))
+    os.mkfifo(tmp_path / "quad.bin")
+    gltf.buffers[0].uri = "quad.bin"
+    gltf._glb_data = None
+    (tmp_path / "quad.gltf").write_text(gltf.to_json())
+    # The timeout only keeps a regression from hanging the suite: the check is the message.
+    done = subprocess.run(
+        [sys.executable, "-m", "extrutool", "validate", str(tmp_path / "quad.gltf")],
+        capture_output=True,
+        text=True,
+        timeout=100,
+        check=False,
+    )
+    assert done.returncode == 1
+    assert "IO_ERROR" in done.stdout and "quad.bin is not a regular file" in done.stdout, done.stdout

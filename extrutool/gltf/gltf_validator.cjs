@@ -29,7 +29,12 @@ function confined(file, uri) {
   if (!resolved.startsWith(folder + path.sep)) {
     throw new Error(`refused: ${uri} points outside the asset's folder`);
   }
-  if (fs.statSync(resolved).size > MAX_FILE_BYTES) {
+  const stat = fs.statSync(resolved);
+  if (!stat.isFile()) {
+    // A FIFO or a device would block the read (or never end): only regular files are resources.
+    throw new Error(`refused: ${uri} is not a regular file`);
+  }
+  if (stat.size > MAX_FILE_BYTES) {
     throw new Error(`refused: ${uri} is larger than the limit`);
   }
   return resolved;

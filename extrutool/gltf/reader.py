@@ -265,19 +265,40 @@ def read_gltf_file(path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
     return parse_gltf_bytes(readable_file(path).read_bytes(), path)
 
 
+#: How deep a glTF's JSON may nest. glTF's own objects nest a handful of levels, and extras
+#: rarely more than a few; copies and walks of the document (deepcopy, pygltflib, json) recurse,
+#: so a file nested thousands deep would end in a RecursionError in one of them.
+MAX_JSON_DEPTH = 100
+
+
+def _strict_json(text: bytes | str) -> object:
+    """The JSON as JSON defines it: ``NaN`` and ``Infinity``, which Python's parser accepts and
+    no glTF may hold, are refused (a writer would fail on them later)."""
+
+    def refuse(constant: str) -> None:
+        raise ValueError(f"{constant} is not a JSON number")
+
+    try:
+        return json.loads(text, parse_constant=refuse)
+    except RecursionError:
+        raise ValueError(f"JSON nests more than {MAX_JSON_DEPTH} levels deep") from None
+
+
 def _check_object_count(document: object, path: Path) -> None:
     """Count the JSON's objects and arrays (fast) before pygltflib builds a dataclass of each
-    (slow: a few megabytes of empty nodes would take it hours)."""
+    (slow: a few megabytes of empty nodes would take it hours), and bound how deep they nest."""
     allowed = limits.current().gltf_objects
-    pending, seen = [document], 0
+    pending, seen = [(document, 1)], 0
     while pending:
-        value = pending.pop()
+        value, depth = pending.pop()
         if isinstance(value, dict):
-            pending.extend(value.values())
+            pending.extend((child, depth + 1) for child in value.values())
         elif isinstance(value, list):
-            pending.extend(value)
+            pending.extend((child, depth + 1) for child in value)
         else:
             continue
+        if depth > MAX_JSON_DEPTH:
+            raise InputError(f"not a valid glTF file (JSON nests more than {MAX_JSON_DEPTH} levels deep)", path)
         seen += 1
         if seen > allowed:
             raise InputError(
@@ -309,11 +330,11 @@ def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | 
             if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
                 raise ValueError("GLB header length does not match the file size")
             _check_glb_chunks(data)
-            _check_object_count(json.loads(data[20 : 20 + struct.unpack_from("<I", data, 12)[0]]), path)
+            _check_object_count(_strict_json(data[20 : 20 + struct.unpack_from("<I", data, 12)[0]]), path)
             gltf = pygltflib.GLTF2.load_from_bytes(data)
             blob = gltf.binary_blob()
         else:
-            _check_object_count(json.loads(data.decode("utf-8")), path)
+            _check_object_count(_strict_json(data.decode("utf-8")), path)
             gltf, blob = pygltflib.GLTF2.from_json(data.decode("utf-8")), None
     except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
         detail = (

@@ -110,9 +110,11 @@ def _validator_reports(process: subprocess.Popen[str], files: list[Path]) -> lis
         raise InputError(f"the glTF-Validator did not finish within {_TIMEOUT_S:g} s", files[0]) from None
     reports = [json.loads(line) for line in stdout.splitlines() if line.strip()]
     if process.returncode != 0 or len(reports) != len(files):
-        detail = stderr.strip().splitlines()
+        lines = [line.strip() for line in stderr.splitlines() if line.strip()]
+        # node ends a crash with its version ("Node.js v20..."): the error is the line naming one.
+        detail = next((line for line in lines if "Error" in line), lines[-1] if lines else "?")
         failed = files[min(len(reports), len(files) - 1)]
-        raise InputError(f"the glTF-Validator could not read the file ({detail[-1][:200] if detail else '?'})", failed)
+        raise InputError(f"the glTF-Validator could not read the file ({detail[:200]})", failed)
     return reports
 
 
@@ -140,7 +142,12 @@ def validate(path: str | os.PathLike[str]) -> ValidationReport:
             extruded, problem, unreadable = *schema_check(p), None
         except InputError as error:
             extruded, problem, unreadable = 0, None, error  # raised after the validator's verdict, which comes first
-        issues = _validator_reports(process, [p])[0]["issues"]
+        try:
+            issues = _validator_reports(process, [p])[0]["issues"]
+        except InputError:
+            if unreadable is not None:  # extrutool's own reading says what is wrong more plainly
+                raise unreadable from None
+            raise
     finally:
         _stop(process)
     if unreadable is not None:
