@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from extrutool.render.context import RenderEnvironmentError, get_context
+from extrutool.testing.ci import running_in_ci
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -22,7 +23,7 @@ def gl():
     try:
         ctx = get_context()
     except RenderEnvironmentError as error:
-        if os.environ.get("CI"):
+        if running_in_ci():
             raise  # CI installs Mesa: a missing context there is a failure, never a skip
         pytest.skip(f"no headless OpenGL here: {error}")
     assert ctx.error == "GL_NO_ERROR", "a previous test left a GL error"
@@ -37,7 +38,7 @@ def gltf_validator():
     from extrutool.gltf.validate import khronos_report
 
     if not _validator_available():
-        if os.environ.get("CI"):
+        if running_in_ci():
             pytest.fail(VALIDATOR_MISSING)
         pytest.skip(VALIDATOR_MISSING)
     return khronos_report
@@ -87,7 +88,7 @@ def _every_written_asset_validates(request):
     if folder is None:
         return
     if not _validator_available():
-        if os.environ.get("CI"):
+        if running_in_ci():
             pytest.fail(VALIDATOR_MISSING)
         warnings.warn(f"written assets not validated: {VALIDATOR_MISSING}", stacklevel=1)
         return
@@ -100,6 +101,8 @@ def _every_shared_asset_validates(tmp_path_factory):
     yield
     if _validator_available():
         _validate_written(tmp_path_factory.getbasetemp())
+    elif running_in_ci():
+        pytest.fail(VALIDATOR_MISSING)
 
 
 def assert_valid_gltf(report: dict) -> None:

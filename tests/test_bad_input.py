@@ -61,6 +61,7 @@ CASES = [
     ("validate {bad}/missing.glb", 1, "no such file", "missing.glb"),
     ("validate {bad}/empty.glb", 1, "file is empty", "empty.glb"),
     ("validate {bad}/truncated.glb", 1, "not a valid glTF file", "truncated.glb"),
+    ("validate {good}/quad.obj", 2, "validate checks glTF: give a .glb or .gltf file", "quad.obj"),
     # Images of no pixels, of a huge declared size, with the wrong channels; a shape with none.
     ("bake {bad}/zero-width.png -o {out}.png", 1, "not a readable image", "zero-width.png"),
     ("bake {bad}/huge-declared.png -o {out}.png", 1, ("MB image", "larger than the limit"), "huge-declared.png"),

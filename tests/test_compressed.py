@@ -20,7 +20,6 @@ compression; the plain source is compressed by the bare CLI.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 from collections.abc import Callable
@@ -42,6 +41,7 @@ from extrutool.gltf.document import attribute_names
 from extrutool.gltf.reader import GltfReader, read_gltf_file
 from extrutool.gltf.transform import CLI_PACKAGE, GltfTransformUnavailable, find_gltf_transform
 from extrutool.gltf.validate import find_node_modules
+from extrutool.testing.ci import running_in_ci
 from tests import procedural
 from tests.glb import read_glb, write_glb
 from tests.groundtruth import iou
@@ -82,7 +82,7 @@ def _gltf_transform_install() -> tuple[str, Path, Path]:
     try:
         install = find_gltf_transform()
     except GltfTransformUnavailable as missing:
-        if os.environ.get("CI"):
+        if running_in_ci():
             pytest.fail(str(missing))
         pytest.skip(str(missing))
     return install.node, install.cli, install.config

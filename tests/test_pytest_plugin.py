@@ -129,3 +129,18 @@ def test_tests_of_one_name_in_two_modules_keep_their_own_goldens(gl, pytester):
 def test_a_suite_that_does_not_use_the_plugin_does_not_import_extrutool(pytester):
     pytester.makepyfile(test_other="import sys\n\ndef test_other():\n    assert 'extrutool' not in sys.modules\n")
     _run(pytester).assert_outcomes(passed=1)
+
+
+def test_ci_is_what_ci_services_set_and_the_suite_agrees(monkeypatch):
+    """The plugin and the suite's own fixtures share one rule for when a skip must be a failure."""
+    import tests.conftest as suite
+    from extrutool.testing.ci import running_in_ci
+
+    for value, expected in [("true", True), ("1", True), ("on", True), ("yes", True), ("TRUE", True)] + [
+        (value, False) for value in ("", "0", "false", "no", "off", " False ")
+    ]:
+        monkeypatch.setenv("CI", value)
+        assert running_in_ci() is expected, value
+        assert suite.running_in_ci is running_in_ci
+    monkeypatch.delenv("CI")
+    assert running_in_ci() is False

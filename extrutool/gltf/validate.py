@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from extrutool.core import limits
-from extrutool.core.errors import ExtrutoolError, InputError
-from extrutool.core.fileio import readable_file
+from extrutool.core.errors import ExtrutoolError, InputError, UsageError
+from extrutool.core.fileio import GLTF_FILE_SUFFIXES, readable_file
 
 VALIDATOR_PACKAGE = "gltf-validator"
 _SCRIPT = Path(__file__).with_name("gltf_validator.cjs")
@@ -135,6 +135,8 @@ def validate(path: str | os.PathLike[str]) -> ValidationReport:
     run, and :class:`InputError` when the validator cannot read the file (or does not finish) or
     extrutool cannot read it as glTF at all; every other finding is in the report."""
     p = readable_file(path)
+    if p.suffix.lower() not in GLTF_FILE_SUFFIXES:  # as preview says it: a usage error, status 2
+        raise UsageError("validate checks glTF: give a .glb or .gltf file (make one with 'extrutool apply')", p)
     # node first: extrutool's own check, and importing what it needs, then run while node does.
     process = _start_validator([p])
     try:

@@ -30,6 +30,7 @@ import pytest
 from extrutool.core.camera import Camera
 from extrutool.core.errors import ExtrutoolError
 from extrutool.render.options import RenderOptions
+from extrutool.testing.ci import running_in_ci
 from extrutool.testing.goldens import (
     TOLERANCES,
     Tolerance,
@@ -42,10 +43,6 @@ from extrutool.testing.goldens import (
 
 DEFAULT_GOLDEN_SIZE = (256, 256)
 _written: list[Path] = []
-
-
-def _in_ci() -> bool:
-    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
 
 def golden_key(node: pytest.Item) -> Path:
@@ -157,7 +154,7 @@ class GoldenRenders:
             pytest.fail("\n".join(lines), pytrace=False)
 
     def _cannot_compare(self, reason: str) -> None:
-        if _in_ci():
+        if running_in_ci():
             pytest.fail(reason, pytrace=False)
         pytest.skip(reason)
 
