@@ -5,7 +5,8 @@ imported only when it is the command given: ``extrutool --help`` loads none of t
 command loads the heavy libraries only when it runs.
 
 Errors a user can fix print one line, ``extrutool: error: FILE: problem``, and exit with
-status 2 (bad usage) or 1 (bad input), with no traceback and no output file left behind.
+status 2 (bad usage) or 1 (bad input), with no traceback and no output file left behind. A
+failure that is not the input's (a broken install, a crash inside a dependency) exits 3 and says so.
 """
 
 from __future__ import annotations
