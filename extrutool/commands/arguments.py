@@ -133,6 +133,12 @@ _LIMIT_FLAGS = (
     ("--max-triangles", "triangles", 1, "triangles of one asset"),
     ("--max-file-mb", "file_bytes", MIB, "MiB of one input file (an asset, or a buffer or image beside it)"),
     ("--max-gltf-objects", "gltf_objects", 1, "JSON objects and arrays of one glTF document"),
+    (
+        "--max-mesh-parse-mb",
+        "mesh_parse_bytes",
+        MIB,
+        "MiB trimesh may take to parse one OBJ, PLY or STL file, estimated from its own counts",
+    ),
 )
 
 

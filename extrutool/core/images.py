@@ -13,12 +13,14 @@ from __future__ import annotations
 import contextlib
 import errno
 import os
+import struct
 import sys
 import tempfile
+import zlib
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
@@ -94,6 +96,104 @@ def check_image_size(width: int, height: int, channels: int, origin: str | os.Pa
         )
 
 
+#: How far a PNG's image data may inflate beyond what its header declares. libpng inflates a
+#: stream to its end, discarding what the image does not need, so a 1x1 PNG whose IDAT inflates
+#: to 4 GiB (a 4 MB file) cost 11 s before it was refused; the stream is inflated here first, in
+#: bounded pieces, and refused as soon as it passes the declared size by more than this.
+PNG_INFLATE_SLACK = 1 << 20
+#: Most scans a JPEG may have: each scan of a progressive JPEG makes libjpeg pass over the whole
+#: image again (libjpeg-turbo suggests this limit), so thousands of tiny scans cost minutes.
+MAX_JPEG_SCANS = 500
+#: Most chunks a PNG may have (an encoder's IDAT chunks hold 8 KiB or more: a 16384² RGBA image
+#: needs some 130,000 of them).
+MAX_PNG_CHUNKS = 1_000_000
+_PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}  # by colour type: grey, RGB, palette, grey+alpha, RGBA
+_ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2), (0, 1, 1, 2))
+_PIECE = 1 << 20
+
+
+def png_data_size(width: int, height: int, bit_depth: int, color_type: int, interlaced: bool) -> int:
+    """The bytes a PNG's image data inflates to, from its header: each row's filter byte and
+    packed samples, for each of Adam7's seven passes when interlaced."""
+    bits = _PNG_CHANNELS.get(color_type, 4) * bit_depth
+
+    def rows(columns: int, count: int) -> int:
+        return count * (1 + (columns * bits + 7) // 8) if columns and count else 0
+
+    if not interlaced:
+        return rows(width, height)
+    return sum(rows((width - x + dx - 1) // dx, (height - y + dy - 1) // dy) for x, y, dx, dy in _ADAM7)
+
+
+def check_compressed_data(path: str | os.PathLike[str], origin: str | os.PathLike[str]) -> None:
+    """Refuse, before a decoder sees it, an image whose compressed data costs more than the image
+    it declares: a PNG whose IDAT stream inflates past its header's size (a decompression bomb),
+    a JPEG of more than :data:`MAX_JPEG_SCANS` scans. Reads the file in bounded pieces; damage
+    it cannot follow is left for the decoder to report."""
+    with open(path, "rb") as stream:
+        signature = stream.read(8)
+        if signature == b"\x89PNG\r\n\x1a\n":
+            _check_png_inflation(stream, origin)
+        elif signature.startswith(b"\xff\xd8\xff"):
+            stream.seek(0)
+            _check_jpeg_scans(stream, origin)
+
+
+def _check_png_inflation(stream: BinaryIO, origin: str | os.PathLike[str]) -> None:
+    declared: int | None = None
+    inflater = zlib.decompressobj()
+    inflated = chunks = 0
+    while len(header := stream.read(8)) == 8:
+        length, kind = struct.unpack(">I4s", header)
+        chunks += 1
+        if chunks > MAX_PNG_CHUNKS:  # millions of empty chunks: each costs a decoder's call
+            raise InputError(f"PNG has more than {MAX_PNG_CHUNKS:,} chunks", origin)
+        if kind == b"IHDR" and length == 13:
+            fields = stream.read(13)
+            if len(fields) < 13:
+                return
+            width, height, depth, color, _, _, interlace = struct.unpack(">IIBBBBB", fields)
+            declared = png_data_size(width, height, depth, color, interlace == 1)
+            stream.seek(4, os.SEEK_CUR)  # its CRC
+            continue
+        if kind == b"IEND" or (kind == b"IDAT" and (declared is None or inflater.eof)):
+            return  # the end; or data the decoder refuses, or ignores, without inflating it
+        if kind != b"IDAT":
+            stream.seek(length + 4, os.SEEK_CUR)
+            continue
+        allowed = declared + PNG_INFLATE_SLACK
+        while length and not inflater.eof:
+            piece = stream.read(min(length, _PIECE))
+            if not piece:
+                return  # truncated: the decoder says so
+            length -= len(piece)
+            while piece and not inflater.eof:
+                try:
+                    inflated += len(inflater.decompress(piece, _PIECE))
+                except zlib.error:
+                    return  # corrupt data: the decoder says so
+                if inflated > allowed:
+                    raise InputError(
+                        f"PNG image data inflates to more than {limits.mebibytes(allowed)}, while its header "
+                        f"declares {limits.mebibytes(declared)} (a decompression bomb)",
+                        origin,
+                    )
+                piece = inflater.unconsumed_tail
+        stream.seek(length + 4, os.SEEK_CUR)  # what is left of the chunk after the stream's end, and its CRC
+
+
+def _check_jpeg_scans(stream: BinaryIO, origin: str | os.PathLike[str]) -> None:
+    # A start-of-scan marker (FF DA) cannot occur inside entropy-coded data, which follows each FF
+    # with a 00: counting the two bytes counts the scans.
+    scans, carried = 0, b""
+    while piece := stream.read(_PIECE):
+        window = carried + piece
+        scans += window.count(b"\xff\xda")
+        carried = window[-1:]  # an FF whose DA is in the next piece: counted there, once
+        if scans > MAX_JPEG_SCANS:
+            raise InputError(f"JPEG has more than {MAX_JPEG_SCANS} scans, each a pass over the whole image", origin)
+
+
 def read_image(path: str | os.PathLike[str]) -> Image:
     """Read any image OpenImageIO knows (PNG, JPEG, TIFF, EXR, ...), 1 to 4 channels."""
     p = readable_file(path)
@@ -120,6 +220,7 @@ def _decode(p: Path) -> Image:
         if spec.width <= 0 or spec.height <= 0:
             raise InputError(f"image has no pixels ({spec.width}x{spec.height})", p)
         check_image_size(spec.width, spec.height, spec.nchannels, p)
+        check_compressed_data(p, p)
         if not 1 <= spec.nchannels <= 4:
             raise InputError(f"image has {spec.nchannels} channels; extrutool reads images of 1 to 4", p)
         pixels = image_input.read_image(0, 0, 0, spec.nchannels, "float")
@@ -182,6 +283,7 @@ def check_image_header(path: str | os.PathLike[str], origin: str | os.PathLike[s
         try:
             spec = image_input.spec()
             check_image_size(spec.width, spec.height, spec.nchannels, origin)
+            check_compressed_data(path, origin)
         except InputError as error:
             raise InputError(f"{what}: {error.message}", origin) from None
         finally:
@@ -206,11 +308,13 @@ def image_mime(data: bytes) -> str | None:
 
 
 def image_dimensions(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a PNG's or WebP's header, without decoding it; None for other data
-    or a header too short to say."""
+    """(width, height) from a PNG's, JPEG's or WebP's header, without decoding it; None for
+    other data or a header too short to say."""
     mime = image_mime(data)
     if mime == "image/png" and len(data) >= 24 and data[12:16] == b"IHDR":
         return int.from_bytes(data[16:20], "big"), int.from_bytes(data[20:24], "big")
+    if mime == "image/jpeg":
+        return _jpeg_dimensions(data)
     if mime != "image/webp" or len(data) < 30:
         return None
     chunk = data[12:16]
@@ -221,6 +325,34 @@ def image_dimensions(data: bytes) -> tuple[int, int] | None:
         return (bits & 0x3FFF) + 1, ((bits >> 14) & 0x3FFF) + 1
     if chunk == b"VP8X":  # extended: 24-bit canvas sizes minus one
         return int.from_bytes(data[24:27], "little") + 1, int.from_bytes(data[27:30], "little") + 1
+    return None
+
+
+#: JPEG's start-of-frame markers (C0 to CF but for DHT, JPG and DAC), which give the frame's size.
+_JPEG_FRAMES = frozenset(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}
+
+
+def _jpeg_dimensions(data: bytes) -> tuple[int, int] | None:
+    """(width, height) from a JPEG's frame header, walking its segments up to it."""
+    at = 2
+    while at + 4 <= len(data):
+        if data[at] != 0xFF:
+            return None
+        marker = data[at + 1]
+        if marker == 0xFF:  # fill byte
+            at += 1
+            continue
+        if marker in (0x01, *range(0xD0, 0xD8)):  # markers without a length
+            at += 2
+            continue
+        length = int.from_bytes(data[at + 2 : at + 4], "big")
+        if marker in _JPEG_FRAMES:
+            if at + 9 > len(data):
+                return None
+            return int.from_bytes(data[at + 7 : at + 9], "big"), int.from_bytes(data[at + 5 : at + 7], "big")
+        if marker == 0xDA or length < 2:  # scan data before any frame: nothing to say
+            return None
+        at += 2 + length
     return None
 
 

@@ -25,6 +25,9 @@ class Limits:
     triangles: int = 50_000_000  # of one asset, all primitives together
     file_bytes: int = 4096 * MIB  # one input file (a .glb, .gltf, or a buffer or image beside it)
     gltf_objects: int = 100_000  # JSON objects and arrays in one glTF (pygltflib takes ~0.25 ms each)
+    # What trimesh may take to parse one OBJ, PLY or STL file, estimated from the file's own counts
+    # (its text parser takes hundreds of bytes a line: 10 million OBJ faces peaked at 5 GB).
+    mesh_parse_bytes: int = 4096 * MIB
 
     def __post_init__(self) -> None:
         for name, value in vars(self).items():

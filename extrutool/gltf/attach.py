@@ -58,6 +58,7 @@ from extrutool.gltf.fallback import (
 )
 from extrutool.gltf.identity import texel_digest
 from extrutool.gltf.mesh import vertex_normals
+from extrutool.gltf.prune import prune_textures
 
 
 @dataclass(frozen=True)
@@ -223,8 +224,14 @@ def attach_extrusion(
                 document.origin,
             )
 
-    for index in targets:  # applying again: the previous map's fallbacks make way for this one's
-        _drop_fallbacks(document, index)
+    # Applying again: the previous map, its chart map and its fallbacks make way for this one's,
+    # and go, with their images and samplers, unless something else still uses them.
+    replaced: set[int] = set()
+    for index in targets:
+        replaced |= _drop_fallbacks(document, index)
+        replaced |= _drop_map_links(document, index)
+    if replaced:
+        prune_textures(document, replaced)
     adds_material = bare_primitives and any(p.material is None for p in drawn)
     # A fallback image goes in only where some target lacks a texture of its own in that slot: an
     # image no material draws is bytes in every copy of the asset (and the validator's UNUSED_OBJECT).
@@ -356,10 +363,22 @@ def attach_extrusion(
     return Attached(tuple(sorted(targets)), map_texture, chart_textures)
 
 
-def _drop_fallbacks(document: Document, index: int) -> None:
+def _drop_map_links(document: Document, index: int) -> set[int]:
+    """Remove material ``index``'s extrutool extras (attaching writes new ones); the textures
+    its map links named."""
+    material = document.gltf.materials[index]
+    parsed = material_from_extras(material.extras, document.origin, material.name or f"#{index}")
+    if parsed is None:
+        return set()
+    material.extras = {key: value for key, value in material.extras.items() if key != EXTRAS_KEY}
+    return {parsed.map_texture} | ({parsed.chart_texture} if parsed.chart_texture is not None else set())
+
+
+def _drop_fallbacks(document: Document, index: int) -> set[int]:
     """Remove from material ``index`` the fallback textures an earlier ``apply`` gave it (with the
-    MASK alpha mode the shape mask brought): they show the earlier map's shapes. (Their images
-    stay in the document, unused, as the earlier map does.)"""
+    MASK alpha mode the shape mask brought): they show the earlier map's shapes. Returns the
+    textures removed."""
+    removed: set[int] = set()
     material = document.gltf.materials[index]
     parsed = material_from_extras(material.extras, document.origin, material.name or f"#{index}")
     digests = {} if parsed is None else parsed.fallbacks
@@ -373,12 +392,14 @@ def _drop_fallbacks(document: Document, index: int) -> None:
             slot, texture.name, texture.extras, expected_digest=expected, digest=partial(_digest, document, info.index)
         ):
             continue
+        removed.add(info.index)
         if slot == "normal":
             material.normalTexture = None
         else:
             material.pbrMetallicRoughness.baseColorTexture = None
             if material.alphaMode == "MASK":
                 material.alphaMode, material.alphaCutoff = "OPAQUE", None
+    return removed
 
 
 def _digest(document: Document, texture: int) -> str | None:

@@ -30,7 +30,7 @@ import numpy as np
 import pygltflib
 
 from extrutool.core import limits
-from extrutool.core.errors import ExtrutoolWarning, InputError
+from extrutool.core.errors import ExtrutoolWarning, InputError, refusal_or_internal
 from extrutool.gltf.constants import (
     ACCESSOR_WIDTHS,
     ARRAY_BUFFER,
@@ -93,7 +93,7 @@ def _meshopt_layout(reader: GltfReader, index: int, view: pygltflib.BufferView, 
     for key in ("buffer", "byteOffset", "byteLength", "byteStride", "count"):
         if not _is_count(layout.get(key)):
             raise reader.fail(f"{what}.{key} must be a non-negative integer, not {layout.get(key)!r}")
-    mode, kind, stride, count = layout["mode"], layout["filter"], layout["byteStride"], layout["count"]
+    mode, kind, stride, count = layout.get("mode"), layout["filter"], layout["byteStride"], layout["count"]
     if mode not in _MESHOPT_MODES:
         raise reader.fail(f"{what}.mode must be one of {', '.join(_MESHOPT_MODES)}, not {mode!r}")
     if kind not in _MESHOPT_FILTERS[name]:
@@ -144,7 +144,8 @@ def decode_meshopt_view(reader: GltfReader, index: int, view: pygltflib.BufferVi
         )
         data = np.ascontiguousarray(decoded).tobytes()
     except Exception as error:  # a native decoder's failure, whatever its type: the data is bad
-        raise reader.fail(f"bufferView {index}: {name} data does not decode ({_reason(error)})") from None
+        message = f"bufferView {index}: {name} data does not decode ({_reason(error)})"
+        raise refusal_or_internal(error, message, reader.origin) from None
     if len(data) != view.byteLength:
         raise reader.fail(f"bufferView {index}: {name} data decodes to {len(data)} bytes, not {view.byteLength}")
     return data
@@ -223,10 +224,11 @@ def decode_draco(reader: GltfReader, primitive: pygltflib.Primitive, name: str) 
     except Exception as error:  # a native decoder's failure, whatever its type: the data is bad
         # DracoPy reports every failure as "not draco encoded"; only other errors say more.
         detail = "" if type(error).__name__ == "FileTypeException" else f" ({_reason(error)})"
-        raise reader.fail(
+        message = (
             f"primitive {name}: Draco data in bufferView {view_index} does not decode{detail}: "
             "it is truncated or corrupt"
-        ) from None
+        )
+        raise refusal_or_internal(error, message, reader.origin) from None
     if triangles is None or triangles.size != indices.count:
         raise reader.fail(
             f"primitive {name}: Draco data in bufferView {view_index} decodes to "

@@ -23,7 +23,7 @@ from typing import NamedTuple
 import numpy as np
 
 from extrutool.core.errors import ExtrutoolWarning, InputError
-from extrutool.core.images import image_dimensions, image_mime
+from extrutool.core.images import check_image_size, image_dimensions, image_mime
 from extrutool.gltf.reader import GltfReader, texture_image
 
 DIGEST_ALGORITHM = "sha256"
@@ -108,8 +108,11 @@ def find_linked_image(
         found_there = f"names no texture (the asset has {len(textures)})"
     elif named is None or not 0 <= named < image_count:
         found_there = "names a texture without an image"
+    elif (size := _misfit_size(reader, named, fits, where)) is not None:
+        # Not decoded: its header already says it cannot be the map (an 8192² image took a
+        # gigabyte to decode before its size was compared).
+        found_there = f"names a {size[0]}x{size[1]} image, which cannot hold {fits}"
     else:
-        reader.image_bytes(named)  # an image the file cannot even deliver is that problem, said as such
         try:
             pixels = reader.image_pixels(named)
         except InputError as error:  # a format extrutool does not decode (KTX2, AVIF), or damage
@@ -130,15 +133,46 @@ def find_linked_image(
     )
 
 
+class MapImageFits:
+    """Which image sizes can hold an extrusion map of ``map_size`` texels: that size, or, for a
+    tile of an atlas, any image covering its ``map_region``. Called with (width, height); its
+    text says which, for messages."""
+
+    def __init__(self, map_size: tuple[int, int], map_region: tuple[int, int, int, int] | None) -> None:
+        self.map_size, self.map_region = tuple(map_size), map_region
+
+    def __call__(self, width: int, height: int) -> bool:
+        if self.map_region is None:
+            return (width, height) == self.map_size
+        x, y, w, h = self.map_region
+        return width >= x + w and height >= y + h
+
+    def __str__(self) -> str:
+        if self.map_region is None:
+            return f"the {self.map_size[0]}x{self.map_size[1]} map the extras' mapSize gives"
+        return f"the extras' mapRegion {list(self.map_region)}"
+
+
 def map_image_fits(
     map_size: tuple[int, int], map_region: tuple[int, int, int, int] | None
 ) -> Callable[[int, int], bool]:
-    """Which image sizes can hold an extrusion map of ``map_size`` texels: that size, or, for a
-    tile of an atlas, any image covering its ``map_region``."""
-    if map_region is None:
-        return lambda width, height: (width, height) == tuple(map_size)
-    x, y, w, h = map_region
-    return lambda width, height: width >= x + w and height >= y + h
+    """Which image sizes can hold an extrusion map of ``map_size`` texels (:class:`MapImageFits`)."""
+    return MapImageFits(map_size, map_region)
+
+
+def _misfit_size(
+    reader: GltfReader, image: int, fits: Callable[[int, int], bool] | None, where: str
+) -> tuple[int, int] | None:
+    """The size image ``image``'s header gives, when ``fits`` says the map cannot have it; else
+    None. A size over the image limits is refused as such, whether or not it fits."""
+    size = image_dimensions(reader.image_bytes(image))
+    if size is None:
+        return None
+    try:
+        check_image_size(*size, 1, reader.origin)
+    except InputError as error:
+        raise InputError(f"{where}: image {image}: {error.message}", reader.origin) from None
+    return size if fits is not None and not fits(*size) else None
 
 
 def _could_be_the_map(reader: GltfReader, image: int, fits: Callable[[int, int], bool] | None) -> bool:

@@ -16,7 +16,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from extrutool.core.errors import InputError, UsageError
+from extrutool.core import limits
+from extrutool.core.errors import InputError, UsageError, refusal_or_internal
 from extrutool.core.fileio import misnamed, readable_file
 
 if TYPE_CHECKING:
@@ -245,6 +246,7 @@ def load_trimesh_scene(path: Path) -> trimesh.Scene:
     suffix = path.suffix.lower()
     if suffix in _TEXT_MESH_SUFFIXES and (kind := misnamed(path, ())):
         raise InputError(f"not a readable {suffix[1:]} mesh{kind}", path)  # a PNG read as OBJ has no faces
+    ascii_stl = check_mesh_file_counts(path, suffix)
     try:
         if suffix == ".obj":
             scene = trimesh.load(
@@ -254,12 +256,156 @@ def load_trimesh_scene(path: Path) -> trimesh.Scene:
                 force="scene",
                 process=False,
             )
+        elif ascii_stl:
+            # Decoded here, as an OBJ is: trimesh would import charset_normalizer to guess a
+            # non-UTF-8 file's encoding (an import error where it is not installed).
+            text = decode_mesh_text(path.read_bytes()).encode("utf-8")
+            scene = trimesh.load(io.BytesIO(text), file_type="stl", force="scene", process=False)
         else:
             scene = trimesh.load(str(path), force="scene", process=False)
     except Exception as error:  # trimesh raises many types for malformed files
         reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise InputError(f"not a readable {suffix[1:]} mesh ({reason[:200]})", path) from None
+        raise refusal_or_internal(error, f"not a readable {suffix[1:]} mesh ({reason[:200]})", path) from None
     return scene
+
+
+#: What trimesh's parsers take, measured with trimesh 5.2 (peak resident memory of a load):
+#: bytes per OBJ line of each kind, per PLY or STL element, and per byte of the file (read,
+#: decoded and split). The estimate is on the high side, by up to about a third.
+_OBJ_LINE_BYTES = {b"v": 250, b"vt": 250, b"vn": 250, b"f": 350}
+_ELEMENT_BYTES = 200
+_FILE_BYTE_COST = {".obj": 4, ".ply": 2, ".stl": 2}
+_SCAN_CHUNK = 16 << 20
+
+
+def check_mesh_file_counts(path: Path, suffix: str) -> bool:
+    """Refuse an OBJ, PLY or STL file whose own counts (OBJ lines, PLY header elements, STL
+    triangles) are over the triangle limit, lie about the file's length, or would make trimesh's
+    parse take more memory than the limit allows, before trimesh builds any array. Returns
+    whether the file is an ASCII STL (which trimesh is then given as decoded text)."""
+    size = path.stat().st_size
+    if suffix == ".obj":
+        counts = _obj_line_counts(path)
+        faces = counts[b"f"]
+        estimate = sum(_OBJ_LINE_BYTES[kind] * count for kind, count in counts.items())
+        what = f"{counts[b'v']:,} vertex and {faces:,} face lines"
+        ascii_stl = False
+    elif suffix == ".ply":
+        vertices, faces = _ply_counts(path, size)
+        estimate, what, ascii_stl = (
+            _ELEMENT_BYTES * (vertices + faces),
+            f"{vertices:,} vertices and {faces:,} faces",
+            False,
+        )
+    elif suffix == ".stl":
+        faces, ascii_stl = _stl_triangles(path, size)
+        estimate, what = _ELEMENT_BYTES * faces, f"{faces:,} triangles"
+    else:
+        return False
+    allowed = limits.current()
+    if faces > allowed.triangles:  # each face is at least one triangle
+        raise InputError(
+            f"mesh declares {faces:,} faces, over the limit of {allowed.triangles:,} triangles "
+            "(raise it with --max-triangles)",
+            path,
+        )
+    estimate += _FILE_BYTE_COST[suffix] * size
+    if estimate > allowed.mesh_parse_bytes:
+        raise InputError(
+            f"mesh of {what} would take about {limits.mebibytes(estimate)} to parse, over the limit of "
+            f"{limits.mebibytes(allowed.mesh_parse_bytes)} (raise it with --max-mesh-parse-mb)",
+            path,
+        )
+    return ascii_stl
+
+
+def _obj_line_counts(path: Path) -> dict[bytes, int]:
+    """How many lines of each kind that costs trimesh memory (v, vt, vn, f) an OBJ holds, by a
+    scan of its bytes in chunks (a refusal costs no more memory than a chunk)."""
+    patterns = [(kind, b"\n" + kind + gap) for kind in _OBJ_LINE_BYTES for gap in (b" ", b"\t")]
+    counts = dict.fromkeys(_OBJ_LINE_BYTES, 0)
+    pending = b"\n"  # the first line starts as if after a newline
+    with path.open("rb") as stream:
+        while True:
+            chunk = stream.read(_SCAN_CHUNK)
+            window = pending + chunk
+            # Only whole lines are counted: a pattern holds one newline, at its start, so none
+            # that starts before the window's last newline runs past it.
+            last = window.rfind(b"\n") if chunk else len(window)
+            if last <= 0:  # no line ends in this chunk: only its start can begin a pattern
+                pending = window[:8]
+                continue
+            for kind, pattern in patterns:
+                counts[kind] += window.count(pattern, 0, last)
+            if not chunk:
+                return counts
+            pending = window[last:]
+
+
+#: PLY's scalar types and their sizes in a binary file.
+_PLY_SIZES = {
+    **dict.fromkeys(("char", "uchar", "int8", "uint8"), 1),
+    **dict.fromkeys(("short", "ushort", "int16", "uint16"), 2),
+    **dict.fromkeys(("int", "uint", "float", "int32", "uint32", "float32"), 4),
+    **dict.fromkeys(("double", "float64"), 8),
+}
+
+
+def _ply_counts(path: Path, size: int) -> tuple[int, int]:
+    """A PLY file's declared vertex and face counts, checked against what its length can hold
+    (each row at least its fixed-size properties, or two bytes of text). A header extrutool
+    cannot follow is left for trimesh to refuse: (0, 0)."""
+    with path.open("rb") as stream:
+        head = stream.read(1 << 16)
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return 0, 0
+    body = size - (head.find(b"\n", end) + 1 if head.find(b"\n", end) >= 0 else size)
+    binary, elements, current = False, [], None
+    for line in head[:end].decode("latin-1").splitlines():
+        words = line.split()
+        if len(words) >= 2 and words[0] == "format":
+            binary = words[1].startswith("binary")
+        elif len(words) >= 3 and words[0] == "element":
+            try:
+                current = [words[1], int(words[2]), 0]
+            except ValueError:
+                return 0, 0
+            elements.append(current)
+        elif len(words) >= 3 and words[0] == "property" and current is not None:
+            # a list's row holds at least its count; a scalar its size
+            current[2] += _PLY_SIZES.get(words[2] if words[1] == "list" else words[1], 1)
+    declared = {name: count for name, count, _ in elements}
+    least = sum(count * (row if binary else 2) for _, count, row in elements)
+    if any(count < 0 for count in declared.values()) or least > body:
+        listed = ", ".join(f"{count:,} {name!r} elements" for name, count, _ in elements)
+        raise InputError(f"PLY header declares {listed}, more than its {body:,} bytes of data can hold", path)
+    return declared.get("vertex", 0), declared.get("face", 0)
+
+
+def _stl_triangles(path: Path, size: int) -> tuple[int, bool]:
+    """An STL file's triangle count (a binary file's header, or an ASCII file's facets) and
+    whether it is ASCII. A file that is neither (a binary header that does not match the file's
+    length, and no ``solid`` at its start) is refused saying so."""
+    with path.open("rb") as stream:
+        head = stream.read(84)
+    if len(head) == 84 and 84 + 50 * int.from_bytes(head[80:84], "little") == size:
+        return int.from_bytes(head[80:84], "little"), False
+    if head.lstrip().lower().startswith(b"solid"):
+        facets, carried = 0, b""
+        with path.open("rb") as stream:
+            while chunk := stream.read(_SCAN_CHUNK):
+                window = carried + chunk
+                facets += window.count(b"endfacet")
+                carried = window[-7:]  # "endfacet" less one byte: a match split over two chunks
+                facets -= carried.count(b"endfacet")
+        return facets, True
+    declared = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
+    raise InputError(
+        f"not a readable stl mesh: not ASCII (it does not begin with 'solid'), and not binary (its header "
+        f"declares {declared:,} triangles, {84 + 50 * declared:,} bytes, but the file is {size:,})",
+        path,
+    )
 
 
 def decode_mesh_text(data: bytes) -> str:

@@ -31,7 +31,7 @@ def mesh_file_document(path: Path, suffix: str) -> Document:
     if suffix == ".obj":
         _check_obj_textures(path)
     scene = load_trimesh_scene(path)  # refuses a misnamed file (a PNG read as OBJ has no faces)
-    text = decode_mesh_text(path.read_bytes()[:1_000_000]) if suffix == ".obj" else ""
+    text = decode_mesh_text(_head(path)) if suffix == ".obj" else ""
     has_mtl = "mtllib" in text
     document = empty_document(path)
     gltf = document.gltf
@@ -91,7 +91,7 @@ def _check_obj_textures(path: Path) -> None:
     """trimesh decodes an OBJ's MTL textures itself (with PIL, which only warns of bombs): read
     each one's header first, against the image limits. Files outside the OBJ's folder are not
     looked at (trimesh does not load them either)."""
-    text = decode_mesh_text(path.read_bytes()[:1_000_000])
+    text = decode_mesh_text(_head(path))
     for line in _mtl_text(path, text).splitlines():
         words = line.split()
         if not words or not words[0].lower().startswith("map_") or len(words) < 2:
@@ -104,6 +104,13 @@ def _check_obj_textures(path: Path) -> None:
                 check_image_header(texture, path, f"texture {name!r}")
 
 
+def _head(path: Path, size: int = 1_000_000) -> bytes:
+    """The first ``size`` bytes of ``path`` (where an OBJ's mtllib lines are looked for), read
+    alone: a 200 MB OBJ is not read whole to look at its first megabyte."""
+    with path.open("rb") as stream:
+        return stream.read(size)
+
+
 def _texture_file(path: Path, name: str) -> Path | None:
     """The file trimesh's resolver reads for the texture ``name`` of an OBJ at ``path``, when that
     is a file inside the OBJ's folder: the name, without a leading slash, or its last part."""
@@ -111,21 +118,35 @@ def _texture_file(path: Path, name: str) -> Path | None:
     for candidate in (name.strip(), name.strip().lstrip("/"), os.path.split(name)[-1]):
         if not candidate.strip():
             continue
-        texture = (folder / candidate.strip()).resolve()
-        if folder not in texture.parents:
+        texture = _inside(folder, candidate.strip())
+        if texture is None:
             continue  # trimesh refuses names that leave the folder, and tries the next
         if texture.exists():  # trimesh takes the first that exists, and fails if it is no file
             return texture if texture.is_file() else None
     return None
 
 
+def _inside(folder: Path, name: str) -> Path | None:
+    """``name`` resolved in ``folder`` when it stays inside it; None when it leaves it or names no
+    possible file (a NUL character, a symbolic link loop, a name too long)."""
+    try:
+        resolved = (folder / name).resolve()
+        return resolved if folder in resolved.parents else None
+    except (OSError, ValueError, RuntimeError):
+        return None
+
+
 def _mtl_text(path: Path, obj_text: str) -> str:
+    """The text of the MTL files an OBJ's ``mtllib`` lines name inside its folder (the first
+    megabyte of each)."""
     texts = []
+    folder = path.parent.resolve()
     for line in obj_text.splitlines():
-        if line.startswith("mtllib"):
-            library = (path.parent / line.split(None, 1)[1].strip()).resolve()
-            if path.parent.resolve() in library.parents and library.is_file():
-                texts.append(decode_mesh_text(library.read_bytes())[:1_000_000])
+        words = line.split(None, 1)
+        if len(words) == 2 and words[0] == "mtllib":
+            library = _inside(folder, words[1].strip())
+            if library is not None and library.is_file():
+                texts.append(decode_mesh_text(_head(library)))
     return "\n".join(texts)
 
 

@@ -1,5 +1,6 @@
 """Pruning a :class:`~extrutool.gltf.document.Document`: accessors a step replaced, and the
-bufferViews nothing refers to any more, dropped and the binary buffer compacted (``unwrap``)."""
+bufferViews nothing refers to any more, dropped and the binary buffer compacted (``unwrap``);
+textures a step replaced, with the images and samplers only they used (``apply`` again)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pygltflib
 
 from extrutool.gltf.constants import VIEW_FREE_EXTENSIONS
 from extrutool.gltf.document import Document, attribute_names
+from extrutool.gltf.extras import EXTRAS_KEY
 
 
 def _accessor_references(gltf: pygltflib.GLTF2) -> Iterator[tuple[Any, str]]:
@@ -86,3 +88,93 @@ def prune(document: Document, candidates: set[int]) -> bool:
     document.blob = blob
     document._reader = None
     return True
+
+
+_CORE_TEXTURE_SLOTS = ("normalTexture", "occlusionTexture", "emissiveTexture")
+_PBR_TEXTURE_SLOTS = ("baseColorTexture", "metallicRoughnessTexture")
+_EXTRUTOOL_LINKS = ("extrusionMap", "chartMap")
+
+
+def _texture_references(gltf: pygltflib.GLTF2) -> Iterator[tuple[Any, str]]:
+    """(owner, key) pairs through which the document refers to textures: the materials' texture
+    slots, the texture infos inside their extensions (every KHR_materials_* texture is an object
+    with an "index"), and extrutool's map links in their extras."""
+    for material in gltf.materials:
+        for holder, slots in ((material, _CORE_TEXTURE_SLOTS), (material.pbrMetallicRoughness, _PBR_TEXTURE_SLOTS)):
+            for slot in slots:
+                info = getattr(holder, slot, None) if holder is not None else None
+                if info is not None and isinstance(info.index, int):
+                    yield info, "index"
+        pending = [material.extensions] if isinstance(material.extensions, dict) else []
+        while pending:
+            value = pending.pop()
+            if isinstance(value, dict):
+                if isinstance(value.get("index"), int) and not isinstance(value["index"], bool):
+                    yield value, "index"
+                pending.extend(child for key, child in value.items() if key != "index")
+            elif isinstance(value, list):
+                pending.extend(value)
+        ours = material.extras.get(EXTRAS_KEY) if isinstance(material.extras, dict) else None
+        for link in _EXTRUTOOL_LINKS:
+            entry = ours.get(link) if isinstance(ours, dict) else None
+            if isinstance(entry, dict) and isinstance(entry.get("index"), int):
+                yield entry, "index"
+
+
+def _image_references(gltf: pygltflib.GLTF2) -> Iterator[tuple[Any, str]]:
+    """(owner, key) pairs through which textures refer to images: ``source``, and the ``source``
+    of each of their extensions (EXT_texture_webp, KHR_texture_basisu, ...)."""
+    for texture in gltf.textures:
+        yield from _texture_image_references(texture)
+
+
+def _texture_image_references(texture: pygltflib.Texture) -> Iterator[tuple[Any, str]]:
+    if isinstance(texture.source, int):
+        yield texture, "source"
+    for extension in (texture.extensions or {}).values() if isinstance(texture.extensions, dict) else ():
+        if isinstance(extension, dict) and isinstance(extension.get("source"), int):
+            yield extension, "source"
+
+
+def _renumbered(items: list, drop: set[int], references: list[tuple[Any, str]]) -> list:
+    """``items`` without the indices in ``drop``; ``references`` (to ``items``) renumbered."""
+    kept = [index for index in range(len(items)) if index not in drop]
+    number = {old: new for new, old in enumerate(kept)}
+    for owner, key in {(id(owner), key): (owner, key) for owner, key in references}.values():  # each once
+        _put(owner, key, number[_get(owner, key)])
+    return [items[index] for index in kept]
+
+
+def prune_textures(document: Document, candidates: set[int]) -> bool:
+    """Drop the ``candidates`` textures nothing refers to any more, then the images and samplers
+    that only dropped textures used, and the images' bufferViews (:func:`prune`). Skipped
+    (returns False) when the document uses an extension that might refer to textures or images
+    in ways this does not know, or holds a reference out of range (left for the readers)."""
+    gltf = document.gltf
+    top_level = set(gltf.extensions) if isinstance(gltf.extensions, dict) else set()
+    if (set(gltf.extensionsUsed or []) | top_level) - VIEW_FREE_EXTENSIONS:
+        return False
+    texture_refs = list(_texture_references(gltf))
+    if any(not 0 <= _get(owner, key) < len(gltf.textures) for owner, key in texture_refs):
+        return False
+    used = {_get(owner, key) for owner, key in texture_refs}
+    dropped = {index for index in candidates if index not in used and 0 <= index < len(gltf.textures)}
+    if not dropped:
+        return True
+    image_candidates = {
+        _get(owner, key) for index in dropped for owner, key in _texture_image_references(gltf.textures[index])
+    }
+    sampler_candidates = {gltf.textures[index].sampler for index in dropped} - {None}
+    gltf.textures = _renumbered(gltf.textures, dropped, texture_refs)
+
+    image_refs = list(_image_references(gltf))
+    if any(not 0 <= _get(owner, key) < len(gltf.images) for owner, key in image_refs):
+        return True
+    images_used = {_get(owner, key) for owner, key in image_refs}
+    gltf.images = _renumbered(gltf.images, image_candidates - images_used, image_refs)
+
+    samplers_used = {texture.sampler for texture in gltf.textures if texture.sampler is not None}
+    sampler_refs = [(texture, "sampler") for texture in gltf.textures if texture.sampler is not None]
+    if all(0 <= index < len(gltf.samplers) for index in samplers_used):
+        gltf.samplers = _renumbered(gltf.samplers, sampler_candidates - samplers_used, sampler_refs)
+    return prune(document, set())

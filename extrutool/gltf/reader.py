@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import base64
 import json
+import math
+import os
+import stat
 import struct
 from pathlib import Path
 
@@ -16,12 +19,12 @@ import numpy as np
 import pygltflib
 
 from extrutool.core import limits
-from extrutool.core.errors import InputError
+from extrutool.core.errors import InputError, refusal_or_internal
 from extrutool.core.fileio import check_file_size, misnamed, readable_file
 from extrutool.core.images import decode_image_bytes, image_suffix
 from extrutool.gltf.compression import decode_meshopt_view, is_fallback_buffer, meshopt_extension
 from extrutool.gltf.constants import ACCESSOR_WIDTHS, COMPONENT_DTYPES, TEXTURE_WEBP
-from extrutool.gltf.schema import check_document_types
+from extrutool.gltf.schema import check_document_types, check_json_types
 
 
 class GltfReader:
@@ -98,15 +101,29 @@ class GltfReader:
         try:
             resolved = (folder / relative).resolve()
             inside = not relative.is_absolute() and folder in resolved.parents
-            present = inside and resolved.is_file()
+            present = inside and resolved.exists()  # a FIFO or device is refused as such when opened
         except (OSError, ValueError, RuntimeError):  # too long, a symlink loop, ...
             raise self.fail(f"{what}: URI {shown} cannot be resolved to a file beside the asset") from None
         if not inside:
             raise self.fail(f"{what}: URI {shown} points outside the asset's folder")
         if not present:
             raise self.fail(f"{what}: file {shown} not found beside the asset")
-        check_file_size(resolved, self.origin, what)
-        return resolved.read_bytes()
+        return self._regular_file_bytes(resolved, shown, what)
+
+    def _regular_file_bytes(self, resolved: Path, shown: str, what: str) -> bytes:
+        """The bytes of the file at ``resolved``, opened without following a last-moment swap to
+        a FIFO or device (which would block the read, or never end) and checked to be a regular
+        file once open: the check and the read are of the same file."""
+        try:
+            descriptor = os.open(resolved, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        except OSError as error:
+            raise self.fail(f"{what}: file {shown} cannot be opened ({error.strerror})") from None
+        with open(descriptor, "rb") as stream:
+            status = os.fstat(descriptor)
+            if not stat.S_ISREG(status.st_mode):
+                raise self.fail(f"{what}: {shown} is not a regular file")
+            check_file_size(resolved, self.origin, what)
+            return stream.read(status.st_size)  # what was checked, even if the file grows meanwhile
 
     def view_bytes(self, index: int) -> tuple[bytes, pygltflib.BufferView]:
         view = self.item(self.gltf.bufferViews, index, "bufferView")
@@ -273,13 +290,20 @@ MAX_JSON_DEPTH = 100
 
 def _strict_json(text: bytes | str) -> object:
     """The JSON as JSON defines it: ``NaN`` and ``Infinity``, which Python's parser accepts and
-    no glTF may hold, are refused (a writer would fail on them later)."""
+    no glTF may hold, are refused (a writer would fail on them later), and so is a number too
+    large for a double (``1e400``, which Python reads as infinity), wherever it is: extras too."""
 
     def refuse(constant: str) -> None:
         raise ValueError(f"{constant} is not a JSON number")
 
+    def finite(text: str) -> float:
+        value = float(text)
+        if not math.isfinite(value):
+            raise ValueError(f"{text[:40]} is out of a double's range")
+        return value
+
     try:
-        return json.loads(text, parse_constant=refuse)
+        return json.loads(text, parse_constant=refuse, parse_float=finite)
     except RecursionError:
         raise ValueError(f"JSON nests more than {MAX_JSON_DEPTH} levels deep") from None
 
@@ -325,22 +349,34 @@ def _check_glb_chunks(data: bytes) -> None:
 
 def parse_gltf_bytes(data: bytes, path: Path) -> tuple[pygltflib.GLTF2, bytes | None]:
     """Parse .glb or .gltf bytes (``path`` names them in errors); the GLB binary chunk, if any."""
+    binary = data[:4] == b"glTF"
     try:
-        if data[:4] == b"glTF":
+        if binary:
             if len(data) < 12 or struct.unpack_from("<I", data, 8)[0] != len(data):
                 raise ValueError("GLB header length does not match the file size")
             _check_glb_chunks(data)
-            _check_object_count(_strict_json(data[20 : 20 + struct.unpack_from("<I", data, 12)[0]]), path)
+            document = _strict_json(data[20 : 20 + struct.unpack_from("<I", data, 12)[0]])
+        else:
+            document = _strict_json(data.decode("utf-8"))
+    except (ValueError, UnicodeDecodeError, struct.error) as error:
+        raise InputError(f"not a valid glTF file{_why(error, path)}", path) from None
+    _check_object_count(document, path)
+    # Every object, array and integer of the JSON where pygltflib expects one: what pygltflib
+    # still fails on is then a bug (or a broken install), not the input's doing.
+    check_json_types(document, path)
+    try:
+        if binary:
             gltf = pygltflib.GLTF2.load_from_bytes(data)
             blob = gltf.binary_blob()
         else:
-            _check_object_count(_strict_json(data.decode("utf-8")), path)
             gltf, blob = pygltflib.GLTF2.from_json(data.decode("utf-8")), None
-    except (ValueError, UnicodeDecodeError, KeyError, TypeError, AttributeError, struct.error) as error:
-        detail = (
-            misnamed(path, ("a binary glTF asset (.glb)",))
-            or f" ({str(error).splitlines()[0][:160] or type(error).__name__})"
-        )
-        raise InputError(f"not a valid glTF file{detail}", path) from None
+    except Exception as error:  # pygltflib raises many types for what it cannot read
+        raise refusal_or_internal(error, f"not a valid glTF file{_why(error, path)}", path) from None
     check_document_types(gltf, path)
     return gltf, blob
+
+
+def _why(error: BaseException, path: Path) -> str:
+    """What a refusal of ``path`` as glTF adds: what the file really is, or the parser's words."""
+    words = str(error).strip().splitlines()
+    return misnamed(path, ("a binary glTF asset (.glb)",)) or f" ({words[0][:160] if words else type(error).__name__})"

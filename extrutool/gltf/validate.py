@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import warnings
@@ -110,12 +111,42 @@ def _validator_reports(process: subprocess.Popen[str], files: list[Path]) -> lis
         raise InputError(f"the glTF-Validator did not finish within {_TIMEOUT_S:g} s", files[0]) from None
     reports = [json.loads(line) for line in stdout.splitlines() if line.strip()]
     if process.returncode != 0 or len(reports) != len(files):
-        lines = [line.strip() for line in stderr.splitlines() if line.strip()]
-        # node ends a crash with its version ("Node.js v20..."): the error is the line naming one.
-        detail = next((line for line in lines if "Error" in line), lines[-1] if lines else "?")
         failed = files[min(len(reports), len(files) - 1)]
-        raise InputError(f"the glTF-Validator could not read the file ({detail[:200]})", failed)
+        detail = f"{_node_status(process.returncode)}: {node_error_line(stderr)}"
+        raise InputError(f"the glTF-Validator could not read the file ({detail[:240]})", failed)
     return reports
+
+
+def _node_status(returncode: int | None) -> str:
+    if returncode is not None and returncode < 0:
+        return f"node was killed by signal {-returncode}"
+    return f"node exited with status {returncode}"
+
+
+#: Lines of an uncaught exception's report that are not the error: node's version at the end,
+#: its hint, the caret under the throwing line, and the stack.
+_NODE_NOISE = re.compile(r"^(Node\.js v|\(Use `node|\^+$|at |node:internal|Thrown at:|Emitted )")
+
+
+def node_error_line(stderr: str) -> str:
+    """The line of node's report of an uncaught exception or a crash that says what it was:
+    ``TypeError: ...`` or ``FATAL ERROR: ...`` (out of memory) where there is one, else the
+    thrown value (node prints it under the throwing line of code and a caret), else the last
+    line that is not node's version or hint."""
+    lines = [line.rstrip() for line in stderr.splitlines() if line.strip()]
+    named = [line.strip() for line in lines if _ERROR_NAME.match(line.strip()) or "FATAL ERROR" in line]
+    if named:
+        return named[0]
+    for at, line in enumerate(lines[:-1]):
+        if line.strip() and set(line.strip()) == {"^"}:  # node prints the thrown value after the caret
+            after = next((later.strip() for later in lines[at + 1 :] if not _NODE_NOISE.match(later.strip())), None)
+            if after:
+                return after
+    meaningful = [line.strip() for line in lines if not _NODE_NOISE.match(line.strip())]
+    return meaningful[-1] if meaningful else "no error message"
+
+
+_ERROR_NAME = re.compile(r"^(Uncaught )?[A-Z]\w*(Error|Exception)\b.*")
 
 
 def _stop(process: subprocess.Popen[str]) -> None:

@@ -38,6 +38,44 @@ def png_chunks(
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", data) + chunk(b"IEND", b"")
 
 
+def png_data_size(width: int, height: int, colour_type: int) -> int:
+    """What a non-interlaced 8-bit PNG's image data inflates to: per row a filter byte and the
+    samples (written from the PNG specification, not from extrutool's reader)."""
+    samples = {0: 1, 2: 3, 4: 2, 6: 4}[colour_type]
+    return height * (1 + width * samples)
+
+
+def png_bomb(
+    inflated: int,
+    width: int = 1,
+    height: int = 1,
+    colour_type: int = 0,
+    *,
+    bit_depth: int = 8,
+    interlaced: bool = False,
+) -> bytes:
+    """A ``width`` x ``height`` PNG whose IDAT stream is a valid zlib stream of
+    ``inflated`` zero bytes: a decompression bomb where that is more than the header declares
+    (about 1 KB of file per MiB), and a valid all-zero image where it is exactly that. Made in
+    milliseconds whatever its size: after a full flush a deflate compressor starts afresh, so
+    each compressed MiB of zeros is the same bytes, and the Adler-32 of n zeros is
+    (n mod 65521) << 16 | 1."""
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    mib, rest = divmod(inflated, 1 << 20)
+    compressor = zlib.compressobj(9)
+    head = compressor.flush(zlib.Z_FULL_FLUSH)  # the zlib header alone
+    block = compressor.compress(bytes(1 << 20)) + compressor.flush(zlib.Z_FULL_FLUSH)
+    assert compressor.compress(bytes(1 << 20)) + compressor.flush(zlib.Z_FULL_FLUSH) == block
+    tail = compressor.compress(bytes(rest)) + compressor.flush(zlib.Z_FINISH)
+    checksum = (inflated % 65521) << 16 | 1
+    stream = head + block * mib + tail[:-4] + struct.pack(">I", checksum)
+    header = struct.pack(">IIBBBBB", width, height, bit_depth, colour_type, 0, 0, int(interlaced))
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", stream) + chunk(b"IEND", b"")
+
+
 def _glb_variant(source: Path, change: Callable[[pygltflib.GLTF2], None]) -> bytes:
     gltf = pygltflib.GLTF2().load(str(source))
     change(gltf)
@@ -364,6 +402,36 @@ def _uri_with(buffer_uri: str) -> Callable[[dict], None]:
     return change
 
 
+def _fractional_count(document: dict) -> None:
+    """The positions' count is 4.5 (pygltflib reads it as 4; the Khronos validator: TYPE_MISMATCH)."""
+    document["accessors"][document["meshes"][0]["primitives"][0]["attributes"]["POSITION"]]["count"] = 4.5
+
+
+def _nan_extras(document: dict) -> None:
+    document["extras"] = {"weight": float("nan")}  # json.dumps writes NaN, which JSON has not
+
+
+def _with_huge_number(glb: bytes) -> bytes:
+    """The .glb with ``1e400`` (beyond a double: Python's parser reads it as infinity) in extras."""
+    edited = _edit_glb_json(glb, lambda document: document.update(extras={"weight": "HUGE"}))
+    json_length = struct.unpack_from("<I", edited, 12)[0]
+    text = edited[20 : 20 + json_length].rstrip(b" ").replace(b'"HUGE"', b"1e400")
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + edited[20 + json_length :]
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def _mesh_file_lies() -> dict[str, bytes]:
+    """Mesh files whose own counts lie: a PLY header declaring a billion vertices over an empty
+    body; an STL that is neither binary (its header's 1,000 triangles need 50,084 bytes) nor ASCII."""
+    ply = (
+        b"ply\nformat binary_little_endian 1.0\nelement vertex 1000000000\nproperty float x\n"
+        b"property float y\nproperty float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    stl = b"binary STL".ljust(80, b" ") + struct.pack("<I", 1000) + bytes(50)
+    return {"lying-header.ply": ply, "not-an-stl.stl": stl}
+
+
 def _obj_with_texture(good: dict[str, bytes]) -> dict[str, bytes]:
     """An OBJ whose MTL texture is a 171 KB PNG of 16000 x 11000 pixels (a real one: it decodes)."""
 
@@ -429,7 +497,14 @@ def hostile_inputs(good: dict[str, bytes]) -> dict[str, bytes]:
             "buffer-nul.gltf": _as_gltf(glb, buffer_uri="quad%00.bin"),
             "buffer-long-uri.gltf": _as_gltf(glb, buffer_uri="a/" * 3000 + "quad.bin"),
             "many-nodes.gltf": json.dumps({"asset": {"version": "2.0"}, "nodes": [{}] * 150_000}).encode(),
+            "png-bomb.png": png_bomb(16 << 20),
+            # The bomb as the map, of the map's own size: the reader has every reason to decode it.
+            "bomb-map.glb": _glb_with_map_image(glb, png_bomb(16 << 20, 64, 64, colour_type=6)),
+            "fractional-count.glb": _edit_glb_json(glb, _fractional_count),
+            "nan-extras.glb": _edit_glb_json(glb, _nan_extras),
+            "huge-number.glb": _with_huge_number(glb),
         }
+        | _mesh_file_lies()
         | _obj_with_texture(good)
     )
 
