@@ -3,9 +3,9 @@ evaluated again in numpy, independently of the renderer.
 
 A scene here is plain arrays (:class:`PbrScene`: world-space triangle meshes with their glTF
 materials); ``tests/pbr_assets.py`` writes the same values as a glTF file for the preview. The
-reference casts a ray through every pixel centre of the preview's camera
-(:class:`extrutool.core.camera.Camera`: look-down -Z view, vertical field of view, image row 0
-at the top), intersects the very triangles the asset holds, and interpolates the vertex
+reference casts a ray through every pixel centre of the preview's camera (its parameters,
+projected by tests/camera_math.py: a look-at view, vertical field of view, image row 0 at the
+top), intersects the very triangles the asset holds, and interpolates the vertex
 attributes with the barycentrics of the 3-D hit point, which is what GL's perspective-correct
 interpolation computes. Textures are sampled like a GL texture unit on its base level (the test
 scenes magnify every texture, so mipmaps never enter), with the sampler's wrap modes and
@@ -26,7 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from extrutool.core.camera import Camera
+from .camera_math import CameraParameters, pinhole, pixel_rays
 
 # glTF sampler codes (the OpenGL enums).
 NEAREST, LINEAR = 9728, 9729
@@ -254,34 +254,16 @@ def nearest_texel_id(texture: Texture, uv: np.ndarray) -> np.ndarray:
 # --- Camera rays and the ray cast ----------------------------------------------------------
 
 
-def pixel_rays(camera: Camera, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """The eye and the unit world-space direction through each pixel centre (H x W x 3, row 0
-    at the top), for the camera's view and its OpenGL projection."""
-    width, height = size
-    focal = 1.0 / math.tan(math.radians(camera.fov_deg) / 2.0)
-    aspect = width / height
-    ndc_x = (np.arange(width) + 0.5) / width * 2.0 - 1.0
-    ndc_y = 1.0 - (np.arange(height) + 0.5) / height * 2.0
-    eye_space = np.stack(
-        np.broadcast_arrays(ndc_x[None, :] * aspect / focal, ndc_y[:, None] / focal, -np.ones((1, 1))), axis=-1
-    )
-    rotation = camera.view_matrix()[:3, :3]  # rows: right, up, backward
-    directions = eye_space @ rotation  # the inverse rotation, applied to row vectors
-    directions /= np.linalg.norm(directions, axis=-1, keepdims=True)
-    return np.asarray(camera.eye, np.float64), directions
-
-
-def _screen_boxes(camera: Camera, size: tuple[int, int], corners: np.ndarray) -> np.ndarray:
+def _screen_boxes(camera: CameraParameters, size: tuple[int, int], corners: np.ndarray) -> np.ndarray:
     """Per triangle (T x 3 x 3 world corners), its pixel box (x0, x1, y0, y1) in pixel-centre
     units; triangles reaching behind the eye get the whole image (they are not culled)."""
     width, height = size
-    focal = 1.0 / math.tan(math.radians(camera.fov_deg) / 2.0)
-    view = camera.view_matrix()
-    eye_space = corners @ view[:3, :3].T + view[:3, 3]
-    depth = -eye_space[..., 2]
+    view = pinhole(camera, size)
+    offset = corners - view.eye
+    depth = offset @ view.forward
     safe = np.maximum(depth, 1e-9)
-    column = (eye_space[..., 0] * focal / (width / height) / safe + 1.0) / 2.0 * width - 0.5
-    row = (1.0 - eye_space[..., 1] * focal / safe) / 2.0 * height - 0.5
+    column = (offset @ view.right / safe / view.half_width + 1.0) / 2.0 * width - 0.5
+    row = (1.0 - offset @ view.up / safe / view.half_height) / 2.0 * height - 0.5
     boxes = np.stack([column.min(axis=1), column.max(axis=1), row.min(axis=1), row.max(axis=1)], axis=1)
     behind = (depth <= 1e-6).any(axis=1)
     boxes[behind] = (-np.inf, np.inf, -np.inf, np.inf)
@@ -299,7 +281,7 @@ class Hits:
     front: np.ndarray  # H x W: the triangle faces the eye (GL's gl_FrontFacing)
 
 
-def cast(primitive: MeshPrimitive, camera: Camera, size: tuple[int, int]) -> Hits:
+def cast(primitive: MeshPrimitive, camera: CameraParameters, size: tuple[int, int]) -> Hits:
     """Intersect every pixel-centre ray with the primitive's triangles (Möller-Trumbore, in
     float64, tile by tile against the triangles whose screen box touches the tile). Back faces
     are culled unless the material is double-sided, as the preview culls them."""
@@ -613,7 +595,7 @@ def _texels_per_pixel(hits: Hits, uv: np.ndarray, pixels: np.ndarray, texture_si
 
 def render_reference(
     scene: PbrScene,
-    camera: Camera,
+    camera: CameraParameters,
     lights: Sequence[Sequence[float]],
     size: tuple[int, int] = (128, 128),
     *,

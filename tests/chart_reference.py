@@ -33,11 +33,11 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from extrutool.bench.truth import pixel_rays
-from extrutool.core.camera import Camera
 from extrutool.gltf.document import load_document, primitive_indices
 from extrutool.gltf.extras import EXTRAS_KEY
 from extrutool.gltf.nodes import scene_nodes
+
+from .camera_math import CameraParameters, pixel_rays
 
 #: What a pixel's ray meets first (:attr:`ChartCast.kind`).
 NOTHING, TOP, WALL, RIM, FLOOR = 0, 1, 2, 3, 4
@@ -136,7 +136,7 @@ class ChartCast:
 def cast(
     surface: Surface,
     shape: np.ndarray,
-    camera: Camera,
+    camera: CameraParameters,
     size: tuple[int, int],
     *,
     depth: float,

@@ -2,7 +2,9 @@
 
 The shape sheet's exact polygons are extruded into a solid mesh (trimesh + shapely), placed
 under the quad in world space exactly as the material describes it (u along dP/du, v along
-dP/dv, depth against the normal), and rasterised with the same camera by a trivial shader.
+dP/dv, depth against the normal), and rasterised by a trivial shader from the test's camera
+parameters, projected by tests/camera_math.py (not by the renderer's camera code). Only the GL
+context is the renderer's.
 """
 
 from __future__ import annotations
@@ -12,8 +14,9 @@ import numpy as np
 import shapely
 import trimesh
 
-from extrutool.core.camera import Camera
 from extrutool.render.context import get_context, park_framebuffer
+
+from .camera_math import CameraParameters, clip_planes, clip_transform
 
 _VERTEX = """
 #version 330 core
@@ -45,12 +48,11 @@ def extruded_solid(polygons: list[list[np.ndarray]], frame: np.ndarray) -> trime
     return solid
 
 
-def coverage(triangles: np.ndarray, camera: Camera, size: tuple[int, int]) -> np.ndarray:
+def coverage(triangles: np.ndarray, camera: CameraParameters, size: tuple[int, int]) -> np.ndarray:
     """Boolean H x W mask (row 0 at the top) of the pixels the world-space triangles cover."""
     ctx = get_context()
     width, height = size
-    program = ctx.program(vertex_shader=_VERTEX, fragment_shader=_FRAGMENT)
-    program["u_view_projection"].write(camera.view_projection(width / height).astype(np.float32).T.tobytes())
+    program = _program(_FRAGMENT, camera, size, triangles)
     vbo = ctx.buffer(np.ascontiguousarray(triangles, np.float32).tobytes())
     vao = ctx.vertex_array(program, [(vbo, "3f", "in_position")])
     color = ctx.renderbuffer((width, height), 4)
@@ -172,16 +174,21 @@ def _depth_tested(
     return array[::-1].copy()
 
 
-def _program(fragment: str, camera: Camera, size: tuple[int, int], vertex: str = _VERTEX) -> moderngl.Program:
+def _program(
+    fragment: str, camera: CameraParameters, size: tuple[int, int], points: np.ndarray, vertex: str = _VERTEX
+) -> moderngl.Program:
+    """A program drawing world ``points`` (the triangles' corners, which the clip planes must
+    hold where the camera sets none) through ``camera``."""
     program = get_context().program(vertex_shader=vertex, fragment_shader=fragment)
-    program["u_view_projection"].write(camera.view_projection(size[0] / size[1]).astype(np.float32).T.tobytes())
+    clip = clip_transform(camera, size, *clip_planes(camera, points))
+    program["u_view_projection"].write(clip.astype(np.float32).T.tobytes())
     return program
 
 
-def visible_ids(meshes: list[np.ndarray], camera: Camera, size: tuple[int, int]) -> np.ndarray:
+def visible_ids(meshes: list[np.ndarray], camera: CameraParameters, size: tuple[int, int]) -> np.ndarray:
     """Which of ``meshes`` (world-space triangle lists) is nearest at each pixel: H x W ints,
     1-based in the order given, 0 where none is; rasterised with a depth test."""
-    program = _program(_ID_FRAGMENT, camera, size)
+    program = _program(_ID_FRAGMENT, camera, size, np.concatenate([np.reshape(m, (-1, 3)) for m in meshes]))
     batches = [
         (np.ascontiguousarray(triangles, np.float32).tobytes(), "3f", ("in_position",), {"u_id": float(number)})
         for number, triangles in enumerate(meshes, start=1)
@@ -218,7 +225,7 @@ void main() {
 """
 
 
-def visible_normals(triangles: np.ndarray, camera: Camera, size: tuple[int, int]) -> np.ndarray:
+def visible_normals(triangles: np.ndarray, camera: CameraParameters, size: tuple[int, int]) -> np.ndarray:
     """World normal of the nearest of the world-space ``triangles`` at each pixel, facing the
     eye: H x W x 3 (row 0 at the top), NaN where nothing is drawn; rasterised with a depth test."""
     corners = np.asarray(triangles, np.float64).reshape(-1, 3, 3)
@@ -227,7 +234,7 @@ def visible_normals(triangles: np.ndarray, camera: Camera, size: tuple[int, int]
     keep = lengths[:, 0] > 0
     normals = np.repeat(normals[keep] / lengths[keep], 3, axis=0)
     data = np.hstack([corners[keep].reshape(-1, 3), normals]).astype(np.float32).tobytes()
-    program = _program(_NORMAL_FRAGMENT, camera, size, _NORMAL_VERTEX)
+    program = _program(_NORMAL_FRAGMENT, camera, size, corners.reshape(-1, 3), _NORMAL_VERTEX)
     program["u_eye"].value = tuple(map(float, camera.eye))
     try:
         pixels = _depth_tested(program, [(data, "3f 3f", ("in_position", "in_normal"), {})], size, "f4")
@@ -271,11 +278,13 @@ void main() { color = vec4(dot(v_world - u_origin, u_inward), 0.0, 0.0, 1.0); }
 """
 
 
-def visible_depths(triangles: np.ndarray, camera: Camera, size: tuple[int, int], frame: np.ndarray) -> np.ndarray:
+def visible_depths(
+    triangles: np.ndarray, camera: CameraParameters, size: tuple[int, int], frame: np.ndarray
+) -> np.ndarray:
     """The map-space depth z (0 on the surface, 1 at the extrusion depth) of the nearest of the
     world-space ``triangles`` at each pixel: H x W floats (row 0 at the top), NaN where nothing is."""
     inward = frame[:3, 2] / float(np.dot(frame[:3, 2], frame[:3, 2]))
-    program = _program(_DEPTH_FRAGMENT, camera, size, _DEPTH_VERTEX)
+    program = _program(_DEPTH_FRAGMENT, camera, size, np.reshape(triangles, (-1, 3)), _DEPTH_VERTEX)
     program["u_origin"].value = tuple(map(float, frame[:3, 3]))
     program["u_inward"].value = tuple(map(float, inward))
     data = np.ascontiguousarray(triangles, np.float32).tobytes()

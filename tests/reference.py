@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from extrutool.bench.truth import pixel_rays
-from extrutool.core.camera import Camera
+from .camera_math import CameraParameters, pixel_rays
 
 
 def _bilinear(channel: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -31,7 +30,7 @@ def cast_hits(
     max_distance: float,
     size_m: tuple[float, float],
     depth: float,
-    camera: Camera,
+    camera: CameraParameters,
     image_size: tuple[int, int],
     *,
     outward: float = 0.0,
@@ -70,7 +69,7 @@ def cast_shadows(
     rgba8: np.ndarray,
     size_m: tuple[float, float],
     depth: float,
-    camera: Camera,
+    camera: CameraParameters,
     image_size: tuple[int, int],
     light: tuple[float, float, float],
     *,
@@ -119,7 +118,7 @@ def cast_floor_shadows(
     rgba8: np.ndarray,
     size_m: tuple[float, float],
     depth: float,
-    camera: Camera,
+    camera: CameraParameters,
     image_size: tuple[int, int],
     light: tuple[float, float, float],
     *,

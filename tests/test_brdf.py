@@ -50,8 +50,11 @@ from .conftest import deliberately_invalid
 from .pbr_assets import normal_texture, quad, random_texture, uv_sphere, write_scene
 
 SIZE = (128, 128)
-MEAN_LEVELS = 1.0  # the target, in 8-bit levels
-MAX_LEVELS = 4.0
+#: In 8-bit levels. Measured over every scene: MAE 0.00-0.40 (the most with a BLEND layer and
+#: with normal textures), max 0-2. The issue's target was MAE 1 and max 4, which a key light
+#: 1.5% too bright passes on the lit scenes; these catch it.
+MEAN_LEVELS = 0.5
+MAX_LEVELS = 3.0
 MIN_COVERED = 2500  # compared pixels a scene must cover, so that a comparison says something
 
 SPHERE_CAMERA = Camera(eye=(0.0, 0.3, 3.0), target=(0.0, 0.0, 0.0))

@@ -64,7 +64,9 @@ def test_subpixel_distance_on_antialiased_disks():
     outside = distances(scene.coverage, mask, "subpixel").outside
     measured = scene.signed_distance > 1.0
     error = (outside - scene.signed_distance)[measured]
-    assert np.abs(error).mean() <= 0.05, np.abs(error).mean()  # the pixel-centre EDT: about 0.2
+    # Measured 0.012 (the pixel-centre EDT: about 0.2). Gustavson and Strand's edge law without
+    # its square-root corners (linear throughout) gives 0.043, which 0.05 passed.
+    assert np.abs(error).mean() <= 0.02, np.abs(error).mean()
     assert error.max() <= DISTANCE_SLACK["subpixel"]
     centre_error = (distances(scene.coverage, mask, "exact").outside - scene.signed_distance)[measured]
     assert np.abs(centre_error).mean() > 4 * np.abs(error).mean()
@@ -231,7 +233,7 @@ def test_grey_or_noisy_backgrounds_are_not_edges(background, noise):
     exact = ndimage.distance_transform_edt(~(image > 0.5))
     far = exact > 10
     # It still leaps: within the half texel to the outline and the grey texels read as coverage.
-    assert np.abs(forced.distance[far] - np.minimum(exact[far], 64)).max() < 1.5
+    assert np.abs(forced.distance[far] - np.minimum(exact[far], 64)).max() < 1.35  # measured 0.87 and 1.25
 
 
 def test_jpeg_of_a_binary_shape_keeps_its_distances(tmp_path):
@@ -243,7 +245,8 @@ def test_jpeg_of_a_binary_shape_keeps_its_distances(tmp_path):
     emap = extrutool.bake(path)
     exact = ndimage.distance_transform_edt(~mask)
     far = exact > 5
-    assert np.abs(emap.distance[far] - np.minimum(exact[far], 64)).mean() < 0.75
+    # Measured 0: the JPEG's ringing stays clear of the 0.5 threshold, so the mask is the shape.
+    assert np.abs(emap.distance[far] - np.minimum(exact[far], 64)).mean() < 0.05
 
 
 def test_zero_threshold_with_subpixel_still_measures():

@@ -44,9 +44,15 @@ QUAD_WIDTH, QUAD_HEIGHT, DEPTH = 2.0, 1.0, 0.1
 MAP_SIZE = 1024
 IMAGE_SIZE = (320, 320)
 DEPTH_TOLERANCE = 0.01  # of depth
+#: Pixels whose depth is within the tolerance: measured 0.9967-1.0, the least at 80 degrees.
 DEPTH_SHARE = 0.995
 NORMAL_TOLERANCE_DEG = 5.0
-NORMAL_SHARE = 0.99
+#: Walls and floor within NORMAL_TOLERANCE_DEG: measured 0.9993-1.0 over both reliefs and all views.
+NORMAL_SHARE = 0.998
+#: Their mean angle to the real normals: measured 0.07-0.62 degrees (the most at 80 degrees).
+#: Wall normals turned 1 degree about the surface normal keep every share above but average
+#: 0.96-1.02 degrees at 70 and 80 degrees.
+MEAN_NORMAL_DEG = 0.8
 VIEWS = [(0.0, 0.0), (30.0, 40.0), (55.0, 200.0), (70.0, 320.0), (80.0, 110.0)]
 
 
@@ -153,6 +159,7 @@ def test_floor_matches_real_geometry(gl, relief, theta, phi):
     angles = np.degrees(np.arccos(np.clip(np.sum(ours[below_top] * truth[below_top], axis=-1), -1.0, 1.0)))
     share = np.mean(angles <= NORMAL_TOLERANCE_DEG)
     assert share >= NORMAL_SHARE, f"normals within {NORMAL_TOLERANCE_DEG} degrees on {share:.4f} of walls and floor"
+    assert angles.mean() <= MEAN_NORMAL_DEG, f"normals off by {angles.mean():.2f} degrees on average"
 
 
 def test_without_a_floor_the_surface_has_holes(gl, tmp_path):

@@ -30,9 +30,18 @@ from .groundtruth import coverage, extruded_solid, iou, mesh_triangles, uv_frame
 QUAD_WIDTH, QUAD_HEIGHT, DEPTH = 2.0, 1.0, 0.1
 MAP_SIZE = 2048
 IMAGE_SIZE = (400, 400)
-IOU_TARGET = 0.995  # up to 70 degrees
-GRAZING_IOU_TARGET = 0.98  # at 80 degrees
-WALL_NORMAL_TARGET_DEG = 5.0
+IOU_TARGET = 0.995  # up to 70 degrees: measured 0.9950-0.9982 (the bake's sub-texel outline)
+#: At 80 degrees: measured 0.9976 and 0.9989. A 40-step budget for the march (not 64) scores
+#: 0.9907 at 80deg-az60, and would pass a bound of 0.98.
+GRAZING_IOU_TARGET = 0.995
+#: Mean angle to the real walls: measured 1.46-1.85 degrees over the six cases (texel normals
+#: the higher). Wall normals turned 3 degrees about the surface normal average 3.4-5.3 (four
+#: of the six cases pass a 5 degree bound).
+WALL_NORMAL_TARGET_DEG = 2.5
+#: Real walls shaded as walls: measured 0.998-0.999 of them.
+WALL_AGREEMENT = 0.99
+#: Top faces against the polygon's normal: measured 0.26 degrees at most (8-bit normals).
+TOP_NORMAL_TARGET_DEG = 0.5
 VIEWS = [(0.0, 0.0), (20.0, 30.0), (45.0, 120.0), (45.0, 300.0), (70.0, 210.0), (70.0, 20.0)]
 STEEP_VIEWS = [(80.0, 60.0), (80.0, 250.0)]
 
@@ -113,8 +122,8 @@ NORMAL_VIEWS = [(45.0, 120.0), (70.0, 20.0), (80.0, 250.0)]
 @pytest.mark.parametrize(("theta", "phi"), NORMAL_VIEWS, ids=_view_ids(NORMAL_VIEWS))
 def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi, wall_normals):
     """Walls are shaded from the stored gradient, read again at the hit or taken from the texel
-    the march met the wall in: within 5 degrees of the real walls on average either way, and top
-    faces exactly the polygon's normal."""
+    the march met the wall in: within 2.5 degrees of the real walls on average either way, and
+    top faces the polygon's normal."""
     asset_path, solid, footprint, normal = scene_setup
     camera = _camera(theta, phi, normal)
     rendered = extrutool.preview(asset_path, size=IMAGE_SIZE, camera=camera, debug="normals", wall_normals=wall_normals)
@@ -126,12 +135,16 @@ def test_wall_normals_match_real_walls(gl, scene_setup, theta, phi, wall_normals
     walls = both & truth_wall
     assert walls.sum() > 500, "the view must show walls"
     agree = walls & our_wall
-    assert agree.sum() >= 0.95 * walls.sum(), "real walls drawn as top faces"
+    assert agree.sum() >= WALL_AGREEMENT * walls.sum(), (
+        f"real walls drawn as top faces: {1 - agree.sum() / walls.sum():.4f}"
+    )
     angles = np.degrees(np.arccos(np.clip(np.sum(ours[agree] * truth[agree], axis=-1), -1.0, 1.0)))
     assert angles.mean() <= WALL_NORMAL_TARGET_DEG, f"wall normals off by {angles.mean():.2f} degrees on average"
     tops = both & ~truth_wall & ~our_wall
     top_error = np.degrees(np.arccos(np.clip(ours[tops] @ normal, -1.0, 1.0)))
-    assert top_error.max() <= 1.0, "a top face is not the polygon's normal"
+    assert top_error.max() <= TOP_NORMAL_TARGET_DEG, (
+        f"a top face is {top_error.max():.2f} degrees off the polygon's normal"
+    )
 
 
 def test_texel_wall_normals_change_the_walls_alone(gl, scene_setup):

@@ -2,7 +2,7 @@
 mirrored UVs, a 4:1 non-square map, tiling, degenerate UVs; plus feature keys and determinism.
 
 The geometry here is the shape the map holds exactly (the union of its shape texels), so the
-bound isolates the march: IoU >= 0.995, where the smooth-outline comparison of
+bound isolates the march: IoU >= 0.998, where the smooth-outline comparison of
 test_ground_truth.py also carries the bake's sub-texel discretisation.
 """
 
@@ -50,7 +50,12 @@ def _camera(theta_deg: float, phi_deg: float = 30.0, distance: float = 2.4) -> C
     return Camera(eye, (0.0, 0.0, 0.0), (0.0, 1.0, 0.0), fov_deg=40.0, near=0.1, far=10.0)
 
 
-IOU_TARGET = 0.995
+#: Against the texel-exact solid: measured 0.9993-1.0 over every view and case that uses it
+#: (0.99925 at the mirror seam, 0.99944 looking straight down). A 40-step budget for the march
+#: (not 64) scores 0.9972 on the 4:1 map and 0.9979 at 89 degrees, which 0.995 passed.
+IOU_TARGET = 0.998
+#: Relief mapping and POM at 64 steps read the same solid as a height field: measured 0.9979-0.9989.
+HEIGHT_FIELD_IOU_TARGET = 0.996
 
 
 def _render_and_truth(tmp_path, mesh, emap, camera, tiles=(1, 1), depth=DEPTH):
@@ -371,7 +376,7 @@ def test_extrusions_meet_other_geometry_where_real_geometry_would(gl, tmp_path, 
 
     with_depth = shown()
     agreement = (with_depth[region] == truth[region]).mean()
-    assert agreement >= 0.995, agreement
+    assert agreement >= 0.999, agreement  # measured 1.0
     assert ((truth == 2) & footprint).sum() > 500  # the panel really hides walls somewhere
 
     flat = renderer.features_for
@@ -412,7 +417,7 @@ def test_a_frameless_vertex_leaves_the_rest_of_its_triangle_exact(gl, tmp_path, 
     drawn = shown()
     assert blended.sum() > 2000 and ((truth == 2) & blended).sum() > 200  # the panel hides walls there
     agreement = (drawn[blended] == truth[blended]).mean()
-    assert agreement >= 0.99, agreement
+    assert agreement >= 0.999, agreement  # measured 1.0
     assert (drawn[plain] == 1).all()  # the plain surface, opaque, where the corner weighs most
 
 
@@ -477,7 +482,8 @@ def test_degenerate_shapes(gl, tmp_path, case):
     _assert_sane(stats.image, footprint)
     assert stats.max_iterations <= 64
     hit = stats.image[..., 3] > 0
-    assert iou(hit, truth) >= (IOU_TARGET if case == "full" else 0.9)  # a single texel is a few pixels
+    # Measured 1.0, 1.0 and 0.99985. The single texel covers 152 pixels: 0.98 allows three astray.
+    assert iou(hit, truth) >= (0.98 if case == "one-texel" else IOU_TARGET)
     assert hit.any()
 
 
@@ -538,7 +544,7 @@ def test_quad_far_from_the_origin(gl, tmp_path, sheet):
     camera = Camera(tuple(np.add(near.eye, offset)), tuple(offset), near.up, near.fov_deg, 0.1, 10.0)
     stats, truth, footprint = _stats_and_truth(tmp_path, mesh, emap, camera)
     _assert_sane(stats.image, footprint)
-    assert iou(stats.image[..., 3] > 0, truth) >= 0.99
+    assert iou(stats.image[..., 3] > 0, truth) >= 0.993  # measured 0.9942: float32 positions
 
 
 def _grown_shape(mask: np.ndarray, reach: float) -> list[list[np.ndarray]]:
@@ -658,7 +664,7 @@ def test_several_lights_add_up(gl, tmp_path, sheet):
     hit = both[..., 3] > 0
     mean = 0.5 * (srgb_decode(one[..., :3] / 255.0) + srgb_decode(other[..., :3] / 255.0))
     expected = np.rint(srgb_encode(mean) * 255.0)
-    assert np.abs(both[hit][:, :3] - expected[hit]).max() <= 2
+    assert np.abs(both[hit][:, :3] - expected[hit]).max() <= 1  # measured 1: the 8-bit rounding of each frame
     assert (np.abs(both[hit][:, 0] - one[hit][:, 0]) > 10).mean() > 0.3  # the second light really counts
     with pytest.raises(extrutool.UsageError, match="light directions"):
         extrutool.preview(path, size=SIZE, camera=camera, light=[left] * 9)
@@ -693,7 +699,8 @@ def test_self_shadows_match_a_cpu_shadow_cast(gl, tmp_path):
     unshadowed = extrutool.preview(path, size=SIZE, camera=camera, light=light).astype(int)
     dark = unshadowed[..., 0] - shaded[..., 0] > 2
     agreement = (dark[judged] == shadowed[judged]).mean()
-    assert shadowed[judged].mean() > 0.2 and agreement >= 0.99, (shadowed[judged].mean(), agreement)  # 0.996
+    # Measured 0.9996 (0.996 before); the light's direction tilted 2 degrees scores 0.976.
+    assert shadowed[judged].mean() > 0.2 and agreement >= 0.997, (shadowed[judged].mean(), agreement)
     # The same light twice (the unrolled loop's second pass marches its own shadow ray): the same
     # walls are dark, and no others.
     twice = extrutool.preview(path, size=SIZE, camera=camera, light=[light, light], shadows=True).astype(int)
@@ -775,8 +782,11 @@ def test_refinement_puts_outward_hits_on_the_level_set(gl, tmp_path):
         walls = covered & hit & (truth > 0)
         assert walls.sum() > 1000 and np.isfinite(stats.hit_depth[covered]).all()
         errors[outward, steps] = float(np.abs(stats.hit_depth[walls] - truth[walls]).mean())
-    assert errors[0.0, 0] <= 0.00125, errors  # one of the reference's samples (its own bias: half of one)
-    assert errors[3.0, 4] <= 0.0025, errors
+    # The texel walk: measured 0.00036, well inside the reference's own bias (half a sample,
+    # 0.000625); a nudge past the wall of 0.03 texel, not 0.01, gives 0.00056.
+    assert errors[0.0, 0] <= 0.0005, errors
+    # Four bisection steps: measured 0.00157; one step fewer gives 0.00188 (0.0025 passed it).
+    assert errors[3.0, 4] <= 0.00175, errors
     assert errors[3.0, 0] > 3 * errors[3.0, 4] and errors[3.0, 2] < errors[3.0, 0], errors
     with pytest.raises(extrutool.UsageError, match="refinement steps"):
         extrutool.preview(path, size=SIZE, camera=camera, refine_steps=17)
@@ -855,8 +865,9 @@ def test_comparison_techniques_against_the_real_solid(gl, technique_scenes):
     others = ("relief", "pom", "cone", "relaxed-cone")
     for theta in truths:
         assert scores["extrusion", 64, theta] >= IOU_TARGET
-        assert min(scores["relief", 64, theta], scores["pom", 64, theta]) >= IOU_TARGET
-        assert scores["cone", 64, theta] >= 0.92 and scores["relaxed-cone", 64, theta] >= 0.95
+        assert min(scores["relief", 64, theta], scores["pom", 64, theta]) >= HEIGHT_FIELD_IOU_TARGET
+        # Measured 0.930 / 0.977 and 0.957 / 0.981 at 30 / 60 degrees.
+        assert scores["cone", 64, theta] >= 0.925 and scores["relaxed-cone", 64, theta] >= 0.955
         for steps in (30, 64):
             assert all(scores["extrusion", steps, theta] > scores[t, steps, theta] for t in others)
         for technique in others:
@@ -1043,4 +1054,5 @@ def test_the_floor_is_shadowed_by_the_walls_as_a_cpu_shadow_cast_says(gl, tmp_pa
     assert judged.sum() > 3000
     dark = unshadowed[..., 0] - shaded[..., 0] > 2
     agreement = (dark[judged] == shadowed[judged]).mean()
-    assert 0.15 < shadowed[judged].mean() < 0.85 and agreement >= 0.99, (shadowed[judged].mean(), agreement)
+    # Measured 0.9999; the light's direction tilted 2 degrees for the shadow rays scores 0.9923.
+    assert 0.15 < shadowed[judged].mean() < 0.85 and agreement >= 0.998, (shadowed[judged].mean(), agreement)
