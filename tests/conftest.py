@@ -14,9 +14,6 @@ from extrutool.testing.ci import running_in_ci
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-pytest_plugins = ["pytester"]  # the golden plugin is tested the way an asset repository runs it
-
-
 @pytest.fixture
 def gl():
     """The headless context; a test that leaves a GL error behind fails."""
