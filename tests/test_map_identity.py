@@ -23,6 +23,8 @@ from extrutool.commands.main import main
 from extrutool.core.errors import InputError
 from extrutool.gltf.extras import EXTRAS_KEY
 from extrutool.gltf.identity import MapLinkWarning
+from extrutool.gltf.reader import GltfReader
+from extrutool.gltf.scene import load_scene
 from tests import procedural
 from tests.conftest import deliberately_invalid
 from tests.glb import image_bytes, read_glb, with_appended_image, write_glb
@@ -197,6 +199,33 @@ def test_links_written_before_digests_still_read(assets, tmp_path):
         warnings.simplefilter("error", MapLinkWarning)
         np.testing.assert_array_equal(_preview(legacy), _preview(assets["box"]))
     assert extrutool.validate(legacy).ok
+
+
+def test_a_link_without_a_digest_is_refused_from_its_images_header(assets, tmp_path, monkeypatch):
+    """A legacy link (no digest) whose image's header gives another size than mapSize is refused
+    before the image is decoded: its header is all it takes, however large the image claims to be."""
+    data, blob = read_glb(assets["box"])
+    for _, link in _links(data):
+        del link["digest"]
+    link = dict(_links(data))["extrusionMap"]
+    image = data["textures"][link["index"]]["source"]
+    small = io.BytesIO()
+    Image.new("RGBA", (16, 16), (255, 128, 128, 255)).save(small, format="PNG")
+    data["images"][image]["bufferView"], blob = with_appended_image(data, blob, small.getvalue())
+    legacy = write_glb(tmp_path / "legacy-small.glb", data, blob)
+    decoded: list[int] = []
+    image_pixels = GltfReader.image_pixels
+
+    def counting(self, index, **kwargs):
+        decoded.append(index)
+        return image_pixels(self, index, **kwargs)
+
+    monkeypatch.setattr(GltfReader, "image_pixels", counting)
+    with pytest.raises(
+        InputError, match=r"extrusionMap\.index \d+ names a 16x16 image, which cannot hold the \d+x\d+ map"
+    ):
+        load_scene(legacy)
+    assert image not in decoded
 
 
 @pytest.mark.parametrize("digest", ["md5:0123", "sha256:" + "A" * 64, "sha256:" + "0" * 63, 7])

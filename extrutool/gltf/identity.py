@@ -133,6 +133,21 @@ def find_linked_image(
     )
 
 
+def check_link_fits(
+    reader: GltfReader, label: str, field: str, index: int, fits: Callable[[int, int], bool] | None
+) -> None:
+    """Refuses, from its header alone, a linked image that cannot hold the map: the check a link
+    without a digest gets before its image is decoded (a bad index is left to the decoder's
+    own message)."""
+    textures = reader.gltf.textures or []
+    named = texture_image(textures[index]) if 0 <= index < len(textures) else None
+    if named is None or not 0 <= named < len(reader.gltf.images or []):
+        return
+    where = f"{label}: extras.extrutool.{field}.index {index}"
+    if (size := _misfit_size(reader, named, fits, where)) is not None:
+        raise InputError(f"{where} names a {size[0]}x{size[1]} image, which cannot hold {fits}", reader.origin)
+
+
 class MapImageFits:
     """Which image sizes can hold an extrusion map of ``map_size`` texels: that size, or, for a
     tile of an atlas, any image covering its ``map_region``. Called with (width, height); its

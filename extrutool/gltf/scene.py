@@ -28,6 +28,7 @@ from extrutool.gltf.identity import (
     REPAIR_FIX,
     REWRITE_CAUSE,
     MapLinkWarning,
+    check_link_fits,
     find_linked_image,
     map_image_fits,
     rgba_texels,
@@ -137,8 +138,9 @@ def _linked_pixels(
     """The pixels of the map ``extras.extrutool.<field>`` links to: checked against its digest
     and found again by it when the index went stale (:mod:`extrutool.gltf.identity`; ``fits``
     the image sizes that can be the map's). A link written before maps carried a digest can
-    only be trusted."""
+    only be trusted, once its image's header shows a size the map can have."""
     if digest is None:
+        check_link_fits(reader, label, field, texture, fits)
         return reader.texture_pixels(texture)
     found = find_linked_image(reader, label, field, texture, digest, fits)
     if found.stale:
