@@ -14,6 +14,7 @@ from extrutool.testing.ci import running_in_ci
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
+
 @pytest.fixture
 def gl():
     """The headless context; a test that leaves a GL error behind fails."""

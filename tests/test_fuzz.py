@@ -1,252 +1,302 @@
-"""Fuzzing the readers: valid files (the corpus' good inputs) with bytes overwritten, inserted,
-deleted or cut off, read by every reader a command uses. A reader may accept the file or refuse
-it with an ExtrutoolError (one clean line at the CLI); anything else is a crash.
+"""Fuzzing the readers with structure-aware mutations of valid files (tests/fuzzing/): PNG chunks
+and map metadata, glTF JSON at every schema path and the accessor data behind it, GLB chunk
+tables, Draco and meshopt streams, OBJ and MTL lines. A reader may accept the input or refuse it
+with an InputError or UsageError that hides no bug; an InternalError, any other exception, or a
+refusal that is an ImportError (or the like) in disguise is a failure (tests/fuzzing/harness.py).
 
-The runs are bounded and derandomised (the same examples on every run, in CI too). A crash is
-saved under tests/corpus/fuzz/<reader>/ and the test fails asking for it to be committed; every
-saved case is replayed by test_saved_fuzz_cases_stay_fixed.
+Each target also states how deep its examples must get (at least half of the map examples reach
+the metadata parsers, at least half of the glTF examples reach accessor decoding, ...), and the
+figures are printed. The run's seed is the git commit's (so each commit tries new inputs),
+printed at the start; ``EXTRUTOOL_FUZZ_SEED=<seed>`` repeats a run exactly, and
+``EXTRUTOOL_FUZZ_RUNS=<n>`` gives every target n examples. A failure is saved under
+tests/corpus/fuzz/<target>/ for committing; every saved case, and the coverage-guided
+campaign's corpus (``python -m tests.fuzzing.campaign``, tests/corpus/fuzz/corpus/), is
+replayed here.
 """
 
 from __future__ import annotations
 
 import base64
-import contextlib
-import hashlib
-import json
+import dataclasses
 import os
-import struct
-import warnings
-import zlib
-from collections.abc import Callable
+import random
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
-from extrutool.baking.extrusion_map import load_map
-from extrutool.core.errors import ExtrutoolError
-from extrutool.core.images import read_image
-from extrutool.gltf.document import load_document
-from extrutool.gltf.mesh import load_mesh
-from extrutool.gltf.scene import load_scene
+from extrutool.core.errors import InputError, InternalError, UsageError
 
-from .conftest import deliberately_invalid
+from .fuzzing import harness, mutators, seeds
+from .fuzzing.formats import glb_table_problem
 
-CORPUS = Path(__file__).parent / "corpus"
-SAVED = CORPUS / "fuzz"
-# Examples per reader. A longer, random campaign: EXTRUTOOL_FUZZ_RUNS=5000 python -m pytest tests/test_fuzz.py
-RUNS = int(os.environ.get("EXTRUTOOL_FUZZ_RUNS", "120"))
-CAMPAIGN = "EXTRUTOOL_FUZZ_RUNS" in os.environ
-
-
-def _gltf_with_data_uris(glb: bytes) -> bytes:
-    """The .glb as a .gltf: its binary chunk becomes a base64 data URI."""
-    import pygltflib
-
-    gltf = pygltflib.GLTF2.load_from_bytes(glb)
-    blob = gltf.binary_blob()
-    gltf.buffers[0].uri = "data:application/octet-stream;base64," + base64.b64encode(blob).decode()
-    gltf._glb_data = None
-    return json.dumps(json.loads(gltf.to_json()), separators=(",", ":")).encode()
-
-
-GOOD_GLB = (CORPUS / "good" / "quad.glb").read_bytes()
-GOOD_MAP = (CORPUS / "good" / "map.png").read_bytes()
-
-edits = st.lists(
-    st.tuples(
-        st.sampled_from(["overwrite", "insert", "delete"]),
-        st.floats(0.0, 1.0, allow_nan=False),
-        st.binary(min_size=1, max_size=8),
-    ),
-    min_size=1,
-    max_size=6,
-)
-# Values a hostile or broken glTF puts where a valid one has something else.
-json_values = st.one_of(
-    st.integers(-(2**40), 2**40),
-    st.floats(allow_nan=False, allow_infinity=False),
-    st.text(max_size=6),
-    st.none(),
-    st.booleans(),
-    st.lists(st.integers(-3, 70000), max_size=4),
-    st.just({}),
-)
-DELETE = object()  # in json_edits: remove the key or element
-json_edits = st.lists(
-    st.tuples(st.floats(0.0, 1.0, allow_nan=False), json_values | st.just(DELETE)), min_size=1, max_size=5
-)
-
-
-def mutate(seed: bytes, changes: list[tuple[str, float, bytes]], cut: float | None) -> bytes:
-    """Bytes overwritten, inserted or deleted, then the file cut off (or not)."""
-    data = bytearray(seed)
-    for kind, where, payload in changes:
-        at = int(where * len(data))
-        if kind == "overwrite":
-            data[at : at + len(payload)] = payload
-        elif kind == "insert":
-            data[at:at] = payload
-        else:
-            del data[at : at + len(payload)]
-    if cut is not None:
-        del data[int(cut * len(data)) :]
-    return bytes(data)
-
-
-def _paths(value, prefix=()):
-    """Every place in a JSON document: (container path, key or index)."""
-    items = value.items() if isinstance(value, dict) else enumerate(value) if isinstance(value, list) else ()
-    for key, child in items:
-        yield (*prefix, key)
-        yield from _paths(child, (*prefix, key))
-
-
-def mutate_json(document: dict, changes) -> dict:
-    """A well-formed document with values replaced or deleted: what reaches the validation
-    behind the parser, which byte edits seldom get past."""
-    document = json.loads(json.dumps(document))
-    for where, value in changes:
-        places = list(_paths(document))
-        if not places:
-            break
-        *parents, key = places[int(where * (len(places) - 1))]
-        container = document
-        for step in parents:
-            container = container[step]
-        if value is DELETE:
-            del container[key]
-        else:
-            container[key] = value
-    return document
-
-
-def glb_with_json(glb: bytes, document: dict) -> bytes:
-    """The .glb with its JSON chunk replaced and every length repacked to match."""
-    json_length = struct.unpack_from("<I", glb, 12)[0]
-    rest = glb[20 + json_length :]
-    text = json.dumps(document).encode()
-    text += b" " * (-len(text) % 4)
-    body = struct.pack("<I4s", len(text), b"JSON") + text + rest
-    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
-
-
-def png_with_chunk_edits(png: bytes, changes: list[tuple[str, float, bytes]]) -> bytes:
-    """Bytes changed inside one chunk's data (header, text, pixels), with its CRC made right
-    again, so the decoder, not the checksum, meets them."""
-    chunks, at = [], 8
-    while at + 8 <= len(png):
-        length, kind = struct.unpack_from(">I4s", png, at)
-        chunks.append([kind, png[at + 8 : at + 8 + length]])
-        at += 12 + length
-    target = chunks[int(changes[0][1] * (len(chunks) - 1))]
-    target[1] = mutate(target[1], changes, None)
-    out = bytearray(png[:8])
-    for kind, data in chunks:
-        out += struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
-    return bytes(out)
-
-
-GLB_JSON = json.loads(GOOD_GLB[20 : 20 + struct.unpack_from("<I", GOOD_GLB, 12)[0]])
-GLTF_SEED = _gltf_with_data_uris(GOOD_GLB)
-
-
-def _bytes_of(seed: bytes) -> st.SearchStrategy[bytes]:
-    return st.builds(mutate, st.just(seed), edits, st.none() | st.floats(0.0, 1.0, allow_nan=False))
-
-
-# name: (file suffix, the reader, a strategy for the bytes it reads)
-READERS: dict[str, tuple[str, Callable[[Path], object], st.SearchStrategy[bytes]]] = {
-    "image-png": (".png", read_image, _bytes_of((CORPUS / "good" / "shape.png").read_bytes())),
-    "map-png": (".png", load_map, _bytes_of(GOOD_MAP)),
-    "map-png-chunks": (".png", load_map, st.builds(png_with_chunk_edits, st.just(GOOD_MAP), edits)),
-    "scene-glb": (".glb", load_scene, _bytes_of(GOOD_GLB)),
-    "scene-glb-json": (
-        ".glb",
-        load_scene,
-        st.builds(lambda c: glb_with_json(GOOD_GLB, mutate_json(GLB_JSON, c)), json_edits),
-    ),
-    "scene-gltf": (".gltf", load_scene, _bytes_of(GLTF_SEED)),
-    "scene-gltf-json": (
-        ".gltf",
-        load_scene,
-        st.builds(lambda c: json.dumps(mutate_json(json.loads(GLTF_SEED), c)).encode(), json_edits),
-    ),
-    "document-glb": (".glb", load_document, _bytes_of(GOOD_GLB)),
-    "document-glb-json": (
-        ".glb",
-        load_document,
-        st.builds(lambda c: glb_with_json(GOOD_GLB, mutate_json(GLB_JSON, c)), json_edits),
-    ),
-    "document-obj": (".obj", load_document, _bytes_of((CORPUS / "good" / "quad.obj").read_bytes())),
-    "mesh-obj": (".obj", load_mesh, _bytes_of((CORPUS / "good" / "quad.obj").read_bytes())),
+TARGETS = harness.targets()
+SEED, SEED_SOURCE = harness.run_seed()
+#: Examples per target in the normal run: the slower readers (pygltflib's parse of a whole glTF
+#: dominates) get fewer, so that all of them together take about half a minute on 2 cores.
+EXAMPLES = {
+    "image-png": 150,
+    "map-png": 150,
+    "scene-glb-json": 80,
+    "scene-gltf-json": 60,
+    "scene-glb-chunks": 80,
+    "document-glb-json": 60,
+    "scene-compressed": 100,
+    "document-compressed": 60,
+    "mesh-obj": 100,
+    "document-obj": 100,
 }
+RUNS = os.environ.get("EXTRUTOOL_FUZZ_RUNS")
 
 
-def read_or_refuse(reader: Callable[[Path], object], path: Path) -> None:
-    """The reader's verdict on ``path``: fine, or an ExtrutoolError; anything else propagates."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a warning is a verdict too (e.g. a shape-less map)
-        with contextlib.suppress(ExtrutoolError):
-            reader(path)
+def _examples(name: str) -> int:
+    return int(RUNS) if RUNS else EXAMPLES[name]
 
 
-def _save_crash(name: str, data: bytes, suffix: str) -> Path:
-    folder = SAVED / name
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"crash-{hashlib.sha256(data).hexdigest()[:12]}{suffix}"
-    path.write_bytes(data)
-    return path
+def _say(config: pytest.Config, line: str) -> None:
+    """A line in the run's output even while output is captured (the depth figures and the
+    seed belong in CI logs)."""
+    reporter = config.pluginmanager.get_plugin("terminalreporter")
+    capture = config.pluginmanager.get_plugin("capturemanager")
+    if reporter is None or capture is None:  # under xdist's workers, for one
+        sys.stdout.write(line + "\n")
+        return
+    with capture.global_and_fixture_disabled():
+        reporter.ensure_newline()
+        reporter.write_line(line)
 
 
-@pytest.mark.parametrize("name", sorted(READERS))
-def test_readers_accept_or_refuse_mutated_files(name, tmp_path_factory):
-    suffix, reader, inputs = READERS[name]
-    folder = tmp_path_factory.mktemp(f"fuzz-{name}")
-    crashes: list[bytes] = []
+@pytest.fixture(scope="module", autouse=True)
+def _announce_seed(pytestconfig):
+    _say(pytestconfig, f"fuzz seed {SEED} ({SEED_SOURCE}); repeat with EXTRUTOOL_FUZZ_SEED={SEED}")
 
-    @settings(
-        max_examples=RUNS,
-        derandomize=not CAMPAIGN,
-        deadline=None,
-        database=None,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
-    @given(data=inputs)
-    def check(data):
-        path = deliberately_invalid(folder / f"input{suffix}")
-        path.write_bytes(data)
-        try:
-            read_or_refuse(reader, path)
-        except Exception:
-            crashes.append(data)
-            raise
 
-    try:
-        check()
-    except Exception as error:
-        # Hypothesis runs the shrunk example last: that one is kept, and printed, for CI logs.
-        data = crashes[-1] if crashes else b""
-        saved = _save_crash(name, data, suffix)
-        shown = base64.b64encode(data[:4096]).decode()
+def _reproduce(name: str) -> str:
+    return f"EXTRUTOOL_FUZZ_SEED={SEED} python -m pytest tests/test_fuzz.py -k 'target and {name}'"
+
+
+def test_every_target_has_its_figures():
+    assert set(EXAMPLES) == set(TARGETS)
+
+
+@pytest.mark.parametrize("name", sorted(TARGETS))
+def test_target_accepts_or_refuses_and_gets_deep(name, tmp_path, pytestconfig):
+    target = TARGETS[name]
+    run = harness.fuzz(target, SEED, _examples(name), tmp_path)
+    outcomes = ", ".join(f"{count} {outcome}" for outcome, count in sorted(run.outcomes.items()))
+    _say(pytestconfig, f"{name}: {run.examples} examples ({outcomes})")
+    for line in run.depth_lines():
+        _say(pytestconfig, "  " + line)
+    if run.failures:
+        shown = []
+        for index, case, verdict in run.failures[:5]:
+            saved = harness.save_case(case, harness.SAVED / name, "crash")
+            main = next(iter(case.values()))
+            shown.append(
+                f"example {index}: {verdict.detail[:300]}\n  kept as {saved.relative_to(harness.ROOT)}"
+                f"\n  base64 of its first 2 KiB: {base64.b64encode(main[:2048]).decode()}"
+            )
         raise AssertionError(
-            f"{name} crashed ({type(error).__name__}: {error}); kept as {saved}; base64 of its first 4 KiB: {shown}"
-        ) from error
+            f"{name}: {len(run.failures)} of {run.examples} examples failed (seed {SEED}; repeat with "
+            f"{_reproduce(name)}; commit the kept cases, which test_saved_fuzz_cases_stay_fixed replays):\n"
+            + "\n".join(shown)
+        )
+    assert not run.depth_problems(), run.depth_problems()
 
 
-def _saved_cases() -> list[Path]:
-    return sorted(p for p in SAVED.rglob("*") if p.is_file()) if SAVED.is_dir() else []
+# --- the harness itself ---------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("case", _saved_cases(), ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_a_fuzzer_that_stops_at_the_door_fails_its_depth_check(tmp_path):
+    """Whole-file byte edits of a map (what this file did before) seldom get past the PNG
+    decoder: the same depth requirement the map target meets rejects them."""
+    door = dataclasses.replace(TARGETS["map-png"], mutate=mutators.byte_mutator)
+    run = harness.fuzz(door, SEED, 60, tmp_path)
+    assert run.depth_problems(), run.depth_lines()
+    glb = dataclasses.replace(TARGETS["scene-glb-json"], mutate=mutators.byte_mutator)
+    run = harness.fuzz(glb, SEED, 30, tmp_path)
+    assert any("accessor decoding" in problem for problem in run.depth_problems()), run.depth_lines()
+
+
+def _raising(error: BaseException):
+    def reader(path: Path) -> None:
+        raise error
+
+    return reader
+
+
+def _chained_refusal() -> InputError:
+    try:
+        try:
+            raise AttributeError("'NoneType' object has no attribute 'faces'")
+        except AttributeError:
+            raise InputError("not a readable obj mesh (bad data)", "x.obj") from None
+    except InputError as refusal:
+        return refusal
+
+
+@pytest.mark.parametrize(
+    ("error", "outcome"),
+    [
+        (InputError("bad header", "x.png"), "refused"),
+        (UsageError("unsupported mesh type .xyz", "x.xyz"), "refused"),
+        (InternalError("ImportError: no trimesh", "x.obj"), "failure"),
+        (ValueError("could not convert string to float: 'abc'"), "failure"),
+        (RecursionError("maximum recursion depth exceeded"), "failure"),
+        (MemoryError(), "failure"),
+        (InputError("not a readable obj mesh (No module named 'charset_normalizer')", "x.obj"), "failure"),
+        (InputError("not a readable mesh (AttributeError)", "x.obj"), "failure"),
+        (_chained_refusal(), "failure"),
+    ],
+    ids=lambda value: type(value).__name__ if isinstance(value, BaseException) else value,
+)
+def test_verdicts(error, outcome, tmp_path):
+    assert harness.verdict_of(_raising(error), tmp_path / "x").outcome == outcome
+
+
+def test_verdict_of_a_reader_that_returns_is_accepted(tmp_path):
+    assert harness.verdict_of(lambda path: None, tmp_path / "x").outcome == "accepted"
+
+
+def _obj_case(tmp_path: Path) -> Path:
+    return harness.write_case(seeds.obj_seeds()[0], tmp_path / "obj")
+
+
+@pytest.mark.parametrize("reader", ["mesh", "document"])
+def test_an_import_error_inside_trimesh_is_a_failure_not_a_refusal(reader, tmp_path, monkeypatch):
+    import trimesh.exchange.load
+
+    path = _obj_case(tmp_path)
+    assert harness.verdict_of(harness.reader_for(reader), path).outcome == "accepted"
+
+    def broken(*args, **kwargs):
+        raise ModuleNotFoundError("No module named 'charset_normalizer'", name="charset_normalizer")
+
+    monkeypatch.setitem(trimesh.exchange.load.mesh_loaders, "obj", broken)
+    verdict = harness.verdict_of(harness.reader_for(reader), path)
+    assert verdict.failed, verdict
+
+
+BROKEN_TRIMESH = """
+import sys
+import trimesh.exchange.load
+
+def broken(*args, **kwargs):
+    raise ModuleNotFoundError("No module named 'charset_normalizer'", name="charset_normalizer")
+
+trimesh.exchange.load.mesh_loaders["obj"] = broken
+from extrutool.commands.main import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_an_import_error_inside_trimesh_exits_3_at_the_cli(tmp_path):
+    """End to end, as a user meets a broken install: ``extrutool apply x.obj`` (``preview``
+    reads only glTF) with trimesh's OBJ loader failing to import says "internal error" and exits
+    3, not 1 (a bad file), and writes nothing."""
+    path = _obj_case(tmp_path)
+    out = tmp_path / "out.glb"
+    command = [sys.executable, "-c", BROKEN_TRIMESH, "apply", str(path), "-m", str(seeds.CORPUS / "good" / "map.png")]
+    command += ["-o", str(out), "--depth", "0.05"]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 3, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and "internal error" in lines[0] and "ModuleNotFoundError" in lines[0], done.stderr
+    assert not out.exists()
+
+
+def test_mutators_take_their_own_output():
+    """A campaign feeds mutated inputs back to the mutators: whatever they made, they mutate
+    again without raising (a crash of the fuzzer would pass for one of the reader)."""
+    for name, target in TARGETS.items():
+        for index in range(20):
+            rng = random.Random(index)
+            case = target.seeds()[index % len(target.seeds())]
+            for _ in range(6):
+                case = target.mutate(case, rng)
+                assert next(iter(case)).startswith("input."), name
+
+
+def test_examples_follow_the_seed():
+    target = TARGETS["scene-glb-json"]
+    assert harness.example(target, 7, 3) == harness.example(target, 7, 3)
+    assert any(harness.example(target, 7, i) != harness.example(target, 8, i) for i in range(5))
+
+
+def test_the_seed_comes_from_the_environment_or_the_commit(monkeypatch):
+    monkeypatch.setenv("EXTRUTOOL_FUZZ_SEED", "0x2a")
+    assert harness.run_seed() == (42, "EXTRUTOOL_FUZZ_SEED")
+    monkeypatch.delenv("EXTRUTOOL_FUZZ_SEED")
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=harness.ROOT, capture_output=True, text=True)
+    if head.returncode == 0:
+        assert harness.run_seed()[0] == int(head.stdout.strip()[:12], 16)
+    else:
+        assert harness.run_seed() == (harness.FIXED_SEED, "fixed (not a git checkout)")
+
+
+def test_the_glb_oracle_reads_the_chunk_table():
+    """The oracle the chunk-table target checks acceptances against, on tables made by hand."""
+    good = seeds.gltf_seeds()[0]["input.glb"]
+    assert glb_table_problem(good) is None
+    longer = good[:8] + (len(good) + 4).to_bytes(4, "little") + good[12:]
+    assert glb_table_problem(longer) == "header length is not the file's length"
+    json_length = int.from_bytes(good[12:16], "little")
+    bin_at = 20 + json_length
+    past = bytearray(good)
+    past[bin_at : bin_at + 4] = (int.from_bytes(good[bin_at : bin_at + 4], "little") + 4).to_bytes(4, "little")
+    assert glb_table_problem(bytes(past)) == "chunk b'BIN\\x00' runs past the end"
+    swapped = good[:16] + b"BIN\0" + good[20:]
+    assert glb_table_problem(swapped) == "first chunk is not JSON"
+
+
+def test_the_seeds_are_valid_and_use_every_feature(tmp_path):
+    """Every seed is accepted by its target's reader, and together they reach every stage the
+    targets name (a sparse accessor, the extras, textures, Draco and meshopt decoding, MTL
+    materials): a mutation of a seed can only get as deep as the seed itself."""
+    for name, target in TARGETS.items():
+        reached: set[str] = set()
+        probe = harness.Probe(target.stages)
+        for number, case in enumerate(target.seeds()):
+            result = harness.run_case(target, case, tmp_path / name / str(number), probe)
+            assert result.verdict.outcome == "accepted", (name, number, result.verdict)
+            reached |= result.reached
+        shutil.rmtree(tmp_path / name)  # the seeds are checked here, not by the session's validator
+        assert reached == {stage.label for stage in target.stages}, (name, reached)
+
+
+# --- replays --------------------------------------------------------------------------------------
+
+
+def _replay(case_path: Path, folder_name: str, tmp_path: Path) -> None:
+    case = harness.load_saved(case_path)
+    path = harness.write_case(case, tmp_path / "case")
+    verdict = harness.verdict_of(harness.reader_for(folder_name), path)
+    shutil.rmtree(path.parent)
+    assert not verdict.failed, verdict.detail
+    target = TARGETS.get(folder_name)
+    if verdict.outcome == "accepted" and target is not None and target.must_refuse is not None:
+        assert target.must_refuse(case) is None, target.must_refuse(case)
+
+
+@pytest.mark.parametrize("case", harness.saved_cases(harness.SAVED), ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_saved_fuzz_cases_stay_fixed(case, tmp_path):
-    _, reader, _ = READERS[case.parent.name]
-    copy = deliberately_invalid(tmp_path / f"input{case.suffix}")
-    copy.write_bytes(case.read_bytes())
-    read_or_refuse(reader, copy)
+    _replay(case, case.parent.name, tmp_path)
+
+
+def _corpus() -> list[Path]:
+    return harness.saved_cases(harness.CORPUS) if harness.CORPUS.is_dir() else []
+
+
+@pytest.mark.parametrize("case", _corpus(), ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_campaign_corpus_replays(case, tmp_path):
+    """The coverage-guided campaign's finds: inputs that reached code no earlier input did."""
+    _replay(case, case.parent.name, tmp_path)
 
 
 def test_there_are_saved_cases_to_replay():
-    """The replay above is not vacuous: the crashes fuzzing found while the readers were written."""
-    assert _saved_cases()
+    """The replays above are not vacuous: the crashes fuzzing found while the readers were
+    written, and a corpus for every target."""
+    assert harness.saved_cases(harness.SAVED)
+    assert {path.parent.name for path in _corpus()} == set(TARGETS)

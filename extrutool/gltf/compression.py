@@ -196,8 +196,10 @@ def decode_draco(reader: GltfReader, primitive: pygltflib.Primitive, name: str) 
         return  # decoded already (a mesh drawn by several nodes)
     accessors = {semantic: reader.item(reader.gltf.accessors, index, "accessor") for semantic, index in targets.items()}
     indices = reader.item(reader.gltf.accessors, primitive.indices, "accessor")
-    counts = {accessor.count or 0 for accessor in accessors.values()}
-    if len(counts) != 1 or (indices.count or 0) % 3:
+    if not all(_is_count(accessor.count) for accessor in (*accessors.values(), indices)):
+        raise reader.fail(f"primitive {name}: its Draco accessors must each declare a count")
+    counts = {accessor.count for accessor in accessors.values()}
+    if len(counts) != 1 or indices.count % 3:
         raise reader.fail(
             f"primitive {name}: its Draco accessors declare {sorted(counts)} vertices and {indices.count} indices; "
             "they need one vertex count and whole triangles"
