@@ -122,11 +122,13 @@ def clear_failure_images(folder: Path) -> None:
     nothing else, wherever ``--extrutool-failures`` points."""
     if not folder.is_dir():
         return
-    for path in sorted(folder.rglob("*.png")):
-        depth = len(path.relative_to(folder).parts)
-        if depth in (3, 4) and path.name.endswith(FAILURE_IMAGE_SUFFIXES) and path.is_file() and not path.is_symlink():
+    emptied: set[Path] = set()
+    for path in sorted([*folder.glob("*/*/*.png"), *folder.glob("*/*/*/*.png")]):
+        if path.name.endswith(FAILURE_IMAGE_SUFFIXES) and path.is_file() and not path.is_symlink():
             path.unlink()
-    for directory in sorted((p for p in folder.rglob("*") if p.is_dir()), key=lambda p: len(p.parts), reverse=True):
+            emptied.update(parent for parent in path.parents if folder in parent.parents)
+    # Only the folders its images were in: a user's empty folders there (or a .git's) stay.
+    for directory in sorted(emptied, key=lambda p: len(p.parts), reverse=True):
         if not any(directory.iterdir()):
             directory.rmdir()
 

@@ -1,7 +1,8 @@
 """A guard under which no socket of any family can be made and no name can be resolved.
 
-The hostile tests run every reader under it, in the test's process and in the child processes
-they start. Patching ``connect`` alone let a reader that sent a UDP datagram (``sendto`` needs no
+The hostile tests run every reader under it, in the test's process and in the Python child
+processes they start (not in the programs those start in turn: node, the xatlas worker).
+Patching ``connect`` alone let a reader that sent a UDP datagram (``sendto`` needs no
 connection) pass; here the socket cannot even be created, nor a pair of them, nor one wrapped
 round an existing descriptor, and the resolver functions (which send DNS datagrams from C) are
 refused too. Every attempt is also recorded, so a reader that swallows the exception (a broad
@@ -31,11 +32,8 @@ def install() -> tuple[list[str], Callable[[], None]]:
 
         return refused
 
-    original_init = socket.socket.__init__
-
     def guarded_init(self: socket.socket, *args: object, **kwargs: object) -> None:
         refuse("socket.socket")(*args, **kwargs)
-        original_init(self, *args, **kwargs)  # never reached: kept for the signature's sake
 
     patches: list[tuple[object, str, object]] = [(socket.socket, "__init__", guarded_init)]
     for module in (socket, _socket):
@@ -54,7 +52,8 @@ def install() -> tuple[list[str], Callable[[], None]]:
             if hasattr(module, name) and not (module is socket and name == "socket"):
                 patches.append((module, name, refuse(f"{module.__name__}.{name}")))
     # The socket module's class stays (subclasses and isinstance checks need it) but cannot be
-    # instantiated; the C type under it is replaced outright.
+    # instantiated; the module names of the C type under it are rebound (a reference taken
+    # before the guard was armed would still work).
     saved = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
     for owner, name, replacement in patches:
         setattr(owner, name, replacement)

@@ -38,8 +38,8 @@ CORPUS = Path(__file__).parent / "corpus"
 HOSTILE, GOOD = CORPUS / "hostile", CORPUS / "good"
 ADDRESS_SPACE = 1 << 30  # the child's limit: what a refused input may at most make us reserve
 PEAK_RSS_MB = 600  # a preview of a small asset peaks near 250 MB (interpreter, numba, Mesa)
-# The child's CPU-time limit. A refusal takes 1 to 4 s of CPU (most of it starting up); the 16 GiB
-# bomb took libpng some 50 s, and the 4 GiB one 13 s, before the inflation was bounded.
+# The child's CPU-time limit. A refusal takes 1 to 4 s of CPU, most of it starting up; a bomb left
+# to libpng costs tens of seconds, so an unbounded inflation fails the test.
 CPU_SECONDS = 20
 REPOSITORY = Path(__file__).resolve().parent.parent
 BOMB = "(a decompression bomb)"
@@ -484,6 +484,7 @@ def _quad_gltf_with(folder: Path, name: str, tail: str) -> Path:
         ("deep-for-deepcopy.gltf", "[" * 600 + "]" * 600, "JSON nests more than 100 levels deep"),
         ("nan.gltf", '{"weight": NaN}', "NaN is not a JSON number"),
         ("infinity.gltf", '{"weight": -Infinity}', "-Infinity is not a JSON number"),
+        ("huge-integer.gltf", '{"weight": 1' + "0" * 400 + "}", "is out of a double's range"),
     ],
 )
 def test_json_that_python_parses_but_glTF_forbids_is_refused_in_one_line(gl, tmp_path, capfd, name, tail, says):
@@ -589,10 +590,10 @@ def test_pygltflib_failing_on_sound_json_is_an_internal_error(tmp_path, monkeypa
     quad = (GOOD / "quad.glb").read_bytes()
     shapes = {
         '{"asset": {"version": "2.0"}, "meshes": [5]}': "meshes[0] must be an object, not 5",
-        '{"asset": {"version": "2.0"}, "extras": 5}': "extras must be an object, not 5",
+        '{"asset": {"version": "2.0"}, "extras": 5}': "extras is 5: extrutool reads only extras that are objects",
         '{"asset": {"version": "2.0"}, "accessors": [{"sparse": {"indices": 5}}]}': "sparse.indices must be",
         '{"asset": {"version": "2.0"}, "nodes": [{"mesh": 1.5}]}': "nodes[0].mesh must be a non-negative integer",
-        "[]": "its JSON is an array of 0, not an object",
+        "[]": "its JSON is an array of 0 items, not an object",
     }
     for text, says in shapes.items():
         with pytest.raises(InputError, match=re_escape(says)) as refused:
@@ -866,3 +867,39 @@ def test_an_ascii_stl_in_another_encoding_is_read_without_guessing_it(tmp_path):
     path.write_bytes(b"solid caf\xe9\n" + facet + b"endsolid caf\xe9\n")
     (geometry,) = load_trimesh_scene(path).geometry.values()
     assert np.array_equal(np.asarray(geometry.faces).shape, (1, 3))
+
+
+@pytest.mark.parametrize(
+    ("name", "start", "facet_word"),
+    [("bom.stl", b"\xef\xbb\xbfsolid t\n", b"endfacet"), ("comment.stl", b"; exported\nSOLID T\n", b"ENDFACET")],
+)
+def test_ascii_stl_files_trimesh_reads_are_read_and_counted(tmp_path, monkeypatch, name, start, facet_word):
+    """A byte-order mark or a line before "solid", and upper-case keywords, are ASCII STL as
+    trimesh reads them: not refused as a lying binary file, and their facets counted against
+    the limits."""
+    from extrutool.gltf.mesh import load_trimesh_scene
+
+    facet = b"facet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\n" + facet_word + b"\n"
+    path = tmp_path / name
+    path.write_bytes(start + facet * 2 + b"endsolid t\n")
+    (geometry,) = load_trimesh_scene(path).geometry.values()
+    assert np.asarray(geometry.faces).shape == (2, 3)
+    with limits_in_effect(triangles=1), pytest.raises(InputError, match="mesh declares 2 faces"):
+        load_trimesh_scene(path)
+
+
+def test_running_out_of_memory_while_reading_is_not_called_a_bad_file(tmp_path, monkeypatch):
+    """A MemoryError inside a dependency's parse is the machine's limit: it reaches the CLI's
+    own out-of-memory line, not "not a readable mesh (MemoryError)"."""
+    import trimesh
+
+    from extrutool.gltf.mesh import load_mesh
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(trimesh, "load", exhausted)
+    path = tmp_path / "big.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    with pytest.raises(MemoryError):
+        load_mesh(path)

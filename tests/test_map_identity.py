@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import hashlib
 import io
+import struct
 import warnings
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -199,6 +201,22 @@ def test_links_written_before_digests_still_read(assets, tmp_path):
         warnings.simplefilter("error", MapLinkWarning)
         np.testing.assert_array_equal(_preview(legacy), _preview(assets["box"]))
     assert extrutool.validate(legacy).ok
+
+
+def test_a_stale_link_to_an_image_over_the_limits_is_still_searched(assets, tmp_path):
+    """A link whose image's header claims more pixels than the limits allow is stale like any
+    other: the map is found again by its digest, not the asset refused."""
+    data, blob = read_glb(assets["box"])
+    header = struct.pack(">IIBBBBB", 20000, 20000, 8, 6, 0, 0, 0)
+    ihdr = struct.pack(">I", len(header)) + b"IHDR" + header + struct.pack(">I", zlib.crc32(b"IHDR" + header))
+    huge = b"\x89PNG\r\n\x1a\n" + ihdr  # a header alone: nothing is decoded
+    view, blob = with_appended_image(data, blob, huge)
+    data["images"].append({"bufferView": view, "mimeType": "image/png"})
+    data["textures"].append({"source": len(data["images"]) - 1})
+    dict(_links(data))["extrusionMap"]["index"] = len(data["textures"]) - 1
+    stale = deliberately_invalid(write_glb(tmp_path / "stale-huge.glb", data, blob))  # the header alone
+    with pytest.warns(MapLinkWarning, match=r"names an image extrutool will not decode \(.*20000x20000"):
+        np.testing.assert_array_equal(_preview(stale), _preview(assets["box"]))
 
 
 def test_a_link_without_a_digest_is_refused_from_its_images_header(assets, tmp_path, monkeypatch):

@@ -225,6 +225,7 @@ def test_moved_and_grown_assets_fail_and_update_rewrites_only_what_fails(gl, tmp
     failures.mkdir(parents=True)
     (failures / "notes.txt").write_text("not the plugin's")
     (failures / "mine-actual.png").write_bytes(steady_bytes)  # named like the plugin's, not where it writes
+    (failures / "kept" / "empty").mkdir(parents=True)  # a user's empty folders are not the plugin's to remove
 
     changed = repository.run("--extrutool-failures", "out/failures")
     assert outcomes(changed) == {"failed": 2, "passed": 1}, changed
@@ -259,7 +260,7 @@ def test_moved_and_grown_assets_fail_and_update_rewrites_only_what_fails(gl, tmp
         covered = [(image[..., 3] >= 128).mean() for image in (before, after)]
         assert line[1].endswith(f"coverage {covered[0]:.1%} -> {covered[1]:.1%}"), line[1]
     # A new session cleared the images the last one left (in xdist's controller), and only them.
-    assert sorted(p.name for p in failures.rglob("*")) == ["mine-actual.png", "notes.txt"]
+    assert sorted(p.name for p in failures.rglob("*")) == ["empty", "kept", "mine-actual.png", "notes.txt"]
 
     rewritten = repository.run("--extrutool-update-goldens=all", "--extrutool-orphans")
     assert outcomes(rewritten) == {"passed": 3}, rewritten

@@ -63,7 +63,9 @@ NOT_INPUT_EXCEPTIONS: tuple[type[BaseException], ...] = (
 def refusal_or_internal(error: BaseException, message: str, path: str | PathLike[str] | None) -> ExtrutoolError:
     """The error to raise for a dependency's exception while reading ``path``: an
     :class:`InputError` with ``message`` when the input can have caused it, else an
-    :class:`InternalError` naming the exception."""
+    :class:`InternalError` naming the exception. A MemoryError is raised again as it is."""
+    if isinstance(error, MemoryError):  # the machine's limit, not the file's fault: the CLI says so
+        raise error
     if isinstance(error, NOT_INPUT_EXCEPTIONS):
         detail = str(error).strip().splitlines()[0] if str(error).strip() else ""
         return InternalError(f"{type(error).__name__}{': ' + detail[:200] if detail else ''}", path)

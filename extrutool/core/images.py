@@ -97,9 +97,9 @@ def check_image_size(width: int, height: int, channels: int, origin: str | os.Pa
 
 
 #: How far a PNG's image data may inflate beyond what its header declares. libpng inflates a
-#: stream to its end, discarding what the image does not need, so a 1x1 PNG whose IDAT inflates
-#: to 4 GiB (a 4 MB file) cost 11 s before it was refused; the stream is inflated here first, in
-#: bounded pieces, and refused as soon as it passes the declared size by more than this.
+#: stream to its end, discarding what the image does not need, at seconds per megabyte of a
+#: bomb's file; the stream is inflated here first, in bounded pieces, and refused as soon as it
+#: passes the declared size by more than this.
 PNG_INFLATE_SLACK = 1 << 20
 #: Most scans a JPEG may have: each scan of a progressive JPEG makes libjpeg pass over the whole
 #: image again (libjpeg-turbo suggests this limit), so thousands of tiny scans cost minutes.

@@ -108,10 +108,10 @@ def find_linked_image(
         found_there = f"names no texture (the asset has {len(textures)})"
     elif named is None or not 0 <= named < image_count:
         found_there = "names a texture without an image"
-    elif (size := _misfit_size(reader, named, fits, where)) is not None:
-        # Not decoded: its header already says it cannot be the map (an 8192² image took a
-        # gigabyte to decode before its size was compared).
-        found_there = f"names a {size[0]}x{size[1]} image, which cannot hold {fits}"
+    elif (misfit := _misfit_or_problem(reader, named, fits, where)) is not None:
+        # Not decoded: its header already says it cannot be the map, and decoding an image
+        # within the limits can still take a gigabyte.
+        found_there = misfit
     else:
         try:
             pixels = reader.image_pixels(named)
@@ -173,6 +173,18 @@ def map_image_fits(
 ) -> Callable[[int, int], bool]:
     """Which image sizes can hold an extrusion map of ``map_size`` texels (:class:`MapImageFits`)."""
     return MapImageFits(map_size, map_region)
+
+
+def _misfit_or_problem(
+    reader: GltfReader, image: int, fits: Callable[[int, int], bool] | None, where: str
+) -> str | None:
+    """Why image ``image`` cannot be the map, from its header alone (its size, or a size over the
+    limits), for a stale link's message; None when it may be."""
+    try:
+        size = _misfit_size(reader, image, fits, where)
+    except InputError as error:
+        return f"names an image extrutool will not decode ({error.message.removeprefix(where + ': ')})"
+    return None if size is None else f"names a {size[0]}x{size[1]} image, which cannot hold {fits}"
 
 
 def _misfit_size(

@@ -276,6 +276,7 @@ _OBJ_LINE_BYTES = {b"v": 250, b"vt": 250, b"vn": 250, b"f": 350}
 _ELEMENT_BYTES = 200
 _FILE_BYTE_COST = {".obj": 4, ".ply": 2, ".stl": 2}
 _SCAN_CHUNK = 16 << 20
+_STL_TEXT_HEAD = 1024  # where an ASCII STL's "solid" must be
 
 
 def check_mesh_file_counts(path: Path, suffix: str) -> bool:
@@ -358,9 +359,10 @@ def _ply_counts(path: Path, size: int) -> tuple[int, int]:
     with path.open("rb") as stream:
         head = stream.read(1 << 16)
     end = head.find(b"end_header")
-    if not head.startswith(b"ply") or end < 0:
+    newline = head.find(b"\n", end)
+    if not head.startswith(b"ply") or end < 0 or newline < 0:
         return 0, 0
-    body = size - (head.find(b"\n", end) + 1 if head.find(b"\n", end) >= 0 else size)
+    body = size - (newline + 1)
     binary, elements, current = False, [], None
     for line in head[:end].decode("latin-1").splitlines():
         words = line.split()
@@ -388,21 +390,22 @@ def _stl_triangles(path: Path, size: int) -> tuple[int, bool]:
     whether it is ASCII. A file that is neither (a binary header that does not match the file's
     length, and no ``solid`` at its start) is refused saying so."""
     with path.open("rb") as stream:
-        head = stream.read(84)
-    if len(head) == 84 and 84 + 50 * int.from_bytes(head[80:84], "little") == size:
+        head = stream.read(_STL_TEXT_HEAD)
+    if len(head) >= 84 and 84 + 50 * int.from_bytes(head[80:84], "little") == size:
         return int.from_bytes(head[80:84], "little"), False
-    if head.lstrip().lower().startswith(b"solid"):
+    # trimesh takes a file holding "solid" near its start as text (a byte-order mark or a comment
+    # line may come first), in any case, as writers spell it both ways.
+    if b"solid" in head.lower():
         facets, carried = 0, b""
         with path.open("rb") as stream:
             while chunk := stream.read(_SCAN_CHUNK):
-                window = carried + chunk
+                window = carried + chunk.lower()
                 facets += window.count(b"endfacet")
                 carried = window[-7:]  # "endfacet" less one byte: a match split over two chunks
-                facets -= carried.count(b"endfacet")
         return facets, True
-    declared = int.from_bytes(head[80:84], "little") if len(head) == 84 else 0
+    declared = int.from_bytes(head[80:84], "little") if len(head) >= 84 else 0
     raise InputError(
-        f"not a readable stl mesh: not ASCII (it does not begin with 'solid'), and not binary (its header "
+        f"not a readable stl mesh: not ASCII (no 'solid' near its start), and not binary (its header "
         f"declares {declared:,} triangles, {84 + 50 * declared:,} bytes, but the file is {size:,})",
         path,
     )

@@ -13,6 +13,7 @@ import math
 import os
 import stat
 import struct
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -290,8 +291,9 @@ MAX_JSON_DEPTH = 100
 
 def _strict_json(text: bytes | str) -> object:
     """The JSON as JSON defines it: ``NaN`` and ``Infinity``, which Python's parser accepts and
-    no glTF may hold, are refused (a writer would fail on them later), and so is a number too
-    large for a double (``1e400``, which Python reads as infinity), wherever it is: extras too."""
+        no glTF may hold, are refused (a writer would fail on them later), and so is a number too
+        large for a double (``1e400``, which Python reads as infinity, or the same as an integer's
+    digits), wherever it is: extras too."""
 
     def refuse(constant: str) -> None:
         raise ValueError(f"{constant} is not a JSON number")
@@ -302,8 +304,14 @@ def _strict_json(text: bytes | str) -> object:
             raise ValueError(f"{text[:40]} is out of a double's range")
         return value
 
+    def integer(text: str) -> int:
+        value = int(text)
+        if abs(value) > sys.float_info.max:  # 1 followed by 400 zeros: no double holds it either
+            raise ValueError(f"{text[:40]}... is out of a double's range")
+        return value
+
     try:
-        return json.loads(text, parse_constant=refuse, parse_float=finite)
+        return json.loads(text, parse_constant=refuse, parse_float=finite, parse_int=integer)
     except RecursionError:
         raise ValueError(f"JSON nests more than {MAX_JSON_DEPTH} levels deep") from None
 

@@ -29,9 +29,18 @@ def _hints(cls: type) -> dict[str, object]:
 
 def _describe(value: object) -> str:
     if isinstance(value, (dict, list)):  # not repr'd: it may be a megabyte, nested a hundred deep
-        return f"an {'object' if isinstance(value, dict) else 'array'} of {len(value):,}"
+        kind = "an object of {:,} members" if isinstance(value, dict) else "an array of {:,} items"
+        return kind.format(len(value))
     text = repr(value)
     return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _finite(value: int | float) -> bool:
+    """Whether a JSON number is one a double holds (a huge integer would overflow ``isfinite``)."""
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def _is_count(value: object, raw: bool) -> bool:
@@ -60,14 +69,18 @@ def _check(value: object, hint: object, where: str, depth: int, raw: bool = Fals
     if origin is dict or hint is dict:
         # extras and extensions: any JSON inside, but pygltflib reads only an object there
         ok = not raw or isinstance(value, dict)
-        return None if ok else f"{where} must be an object, not {_describe(value)}"
+        if ok:
+            return None
+        if where.endswith(".extras") or where == "extras":  # glTF allows any JSON there
+            return f"{where} is {_describe(value)}: extrutool reads only extras that are objects"
+        return f"{where} must be an object, not {_describe(value)}"
     if hint is bool:
         return None if isinstance(value, bool) else f"{where} must be true or false, not {_describe(value)}"
     if hint is int:  # every integer in glTF is an index, a count, an offset or a code: none is negative
         ok = _is_count(value, raw)
         return None if ok else f"{where} must be a non-negative integer, not {_describe(value)}"
     if hint is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value)
         return None if ok else f"{where} must be a finite number, not {_describe(value)}"
     if hint is str:
         return None if isinstance(value, str) else f"{where} must be a string, not {_describe(value)}"

@@ -7,8 +7,8 @@ no bug; everything else is a **failure**: an InternalError (exit status 3), any 
 :data:`~extrutool.core.errors.NOT_INPUT_EXCEPTIONS` (an ImportError dressed up as "not a readable
 mesh"), or an input a target's oracle says must be refused being accepted.
 
-Depth. Each target names its reader's stages as functions; while an example runs, a trace
-function notes which of them were entered (native decoders, which no trace sees, are wrapped).
+Depth. Each target names its reader's stages as functions; while an example runs, wrappers put
+round them (and round the native decoders) note which of them were entered.
 The figures say how far the fuzzing gets, and each target states the share of its examples that
 must reach its key stage: a fuzzer that stops at the door fails its own test.
 """
@@ -45,20 +45,16 @@ CORPUS = SAVED / "corpus"
 # --- verdicts ---------------------------------------------------------------------------------
 
 
-def _exception_names() -> tuple[str, ...]:
-    names = set()
-    for kind in NOT_INPUT_EXCEPTIONS:
-        pending = [kind]
-        while pending:
-            current = pending.pop()
-            names.add(current.__name__)
-            pending.extend(current.__subclasses__())
-    return tuple(sorted(names))
-
-
 #: Text by which a refusal's message shows it is really one of NOT_INPUT_EXCEPTIONS (Python's
-#: own wording for a failed import, and each of those exception types' names, subclasses too).
-HIDDEN_BUG_MARKS = ("No module named", "cannot import name", *_exception_names())
+#: own wording for a failed import, and those exception types' names). A fixed list: the
+#: subclasses loaded vary with the machine and the import order, and the chain check below
+#: catches the rest.
+HIDDEN_BUG_MARKS = (
+    "No module named",
+    "cannot import name",
+    "ModuleNotFoundError",
+    *sorted(kind.__name__ for kind in NOT_INPUT_EXCEPTIONS),
+)
 
 
 @dataclass(frozen=True)
