@@ -82,7 +82,7 @@ REFUSED = {
     "nan-extras.glb": "NaN is not a JSON number",
     "huge-number.glb": "1e400 is out of a double's range",
     "lying-header.ply": "PLY header declares 1,000,000,000 'vertex' elements, 1 'face' elements, more than its 0 bytes",
-    "not-an-stl.stl": "not ASCII (it does not begin with 'solid'), and not binary (its header declares 1,000",
+    "not-an-stl.stl": "not ASCII (no 'solid' near its start), and not binary (its header declares 1,000",
 }
 IMAGES = {
     "huge-declared.jpg": "claims a 3433 MB image",
