@@ -12,6 +12,7 @@ import numpy as np
 import pygltflib
 import trimesh
 
+from extrutool.demo import builtin
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import empty_document
 
@@ -178,6 +179,16 @@ BUILDERS = {
     "rich": rich_asset,
     "mirrored": mirrored_quads,
 }
+
+
+def obj_quad(path: Path, material: str, mtl: str) -> Path:
+    """builtin.quad() as an OBJ drawn with ``material`` of an MTL beside it (``path`` with the
+    suffix .mtl) whose material holds the lines ``mtl``."""
+    builtin.write_obj(builtin.quad(), path)
+    library = path.with_suffix(".mtl")
+    library.write_text(f"newmtl {material}\n{mtl}\n")
+    path.write_text(f"mtllib {library.name}\nusemtl {material}\n" + path.read_text())
+    return path
 
 
 def world_triangles_of(vertices: np.ndarray, faces: np.ndarray, matrix: np.ndarray | None = None) -> np.ndarray:

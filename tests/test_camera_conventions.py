@@ -26,6 +26,7 @@ from extrutool.core.camera import Camera
 
 from .brdf_reference import NEAREST, Material, MeshPrimitive, PbrScene, Texture, TextureSlot
 from .camera_math import pixel_positions, pixel_rays
+from .formats import png_chunks
 from .pbr_assets import quad, write_scene
 
 DISTANCE = 5.0  # the eye on +Z, this far from the marker plane z = 0
@@ -174,17 +175,10 @@ def test_texel_zero_shows_where_uv_zero_is(gl, tmp_path):
 def _decode_png(path: Path) -> np.ndarray:
     """An 8-bit RGB or RGBA, non-interlaced PNG as H x W x C (row 0 the file's first row),
     decoded here so that the image's row order is read by code the renderer does not share."""
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    position, compressed, header = 8, b"", None
-    while position < len(data):
-        (length,), kind = struct.unpack(">I", data[position : position + 4]), data[position + 4 : position + 8]
-        body = data[position + 8 : position + 8 + length]
-        if kind == b"IHDR":
-            header = struct.unpack(">IIBBBBB", body)
-        elif kind == b"IDAT":
-            compressed += body
-        position += 12 + length
+    chunks = png_chunks(path.read_bytes())
+    assert chunks, f"{path} is not a PNG"
+    header = struct.unpack(">IIBBBBB", dict(chunks)[b"IHDR"])
+    compressed = b"".join(body for kind, body in chunks if kind == b"IDAT")
     width, height, depth, color_type, _, _, interlace = header
     assert depth == 8 and color_type in (2, 6) and interlace == 0, header
     channels = 4 if color_type == 6 else 3

@@ -31,6 +31,7 @@ from extrutool.demo import builtin
 from extrutool.gltf.document import empty_document, load_document
 from extrutool.gltf.extras import material_from_extras
 
+from . import procedural
 from .brdf_reference import MIN_ROUGHNESS, lit_color, srgb_decode, srgb_encode
 from .conftest import deliberately_invalid
 from .glb import image_bytes, read_glb, write_glb
@@ -77,15 +78,6 @@ def _extrusion_map(folder: Path) -> Path:
 KD = (0.6, 0.25, 0.1)
 #: The texture's quadrants (top-left, top-right, bottom-left, bottom-right as the image shows them).
 QUADRANTS = ((200, 40, 40), (40, 180, 60), (50, 70, 210), (150, 150, 150))
-
-
-def _obj_quad(folder: Path, mtl: str) -> Path:
-    """builtin.quad() as OBJ, drawn with material "paint" of an MTL holding ``mtl``."""
-    obj = folder / "painted.obj"
-    builtin.write_obj(builtin.quad(), obj)
-    (folder / "painted.mtl").write_text(f"newmtl paint\n{mtl}\n")
-    obj.write_text("mtllib painted.mtl\nusemtl paint\n" + obj.read_text())
-    return obj
 
 
 def _quadrant_texture(path: Path) -> np.ndarray:
@@ -145,7 +137,7 @@ def _preview(asset: Path, out: Path, capfd) -> np.ndarray:
 def test_obj_diffuse_colour_becomes_the_base_colour_factor_and_shows_in_the_preview(work, gl, capfd):
     """Kd is the glTF material's baseColorFactor, through unwrap and apply alike, and the preview
     shades the quad (and the extrusion's top face) in it."""
-    obj = _obj_quad(work, f"Kd {KD[0]} {KD[1]} {KD[2]}")
+    obj = procedural.obj_quad(work / "painted.obj", "paint", f"Kd {KD[0]} {KD[1]} {KD[2]}")
     unwrapped, applied = work / "unwrapped.glb", work / "applied.glb"
     assert _run(["unwrap", str(obj), "--output", str(unwrapped), "--resolution", "64"], capfd)[0] == 0
     argv = ["apply", str(obj), "--map", str(_extrusion_map(work)), "-o", str(applied), "--depth", "0.05"]
@@ -171,7 +163,8 @@ def test_obj_texture_becomes_the_base_colour_texture_and_shows_in_the_preview(wo
     """map_Kd's PNG is carried as the file's own bytes into baseColorTexture (unwrap and apply),
     and the preview shows each of its quadrants where the UVs put it."""
     pixels = _quadrant_texture(work / "quadrants.png")
-    obj = _obj_quad(work, "Kd 0.5 0.5 0.5\nmap_Kd quadrants.png")  # the texture alone: Kd is not multiplied in
+    # The texture alone: Kd is not multiplied in.
+    obj = procedural.obj_quad(work / "painted.obj", "paint", "Kd 0.5 0.5 0.5\nmap_Kd quadrants.png")
     unwrapped, applied = work / "unwrapped.glb", work / "applied.glb"
     assert _run(["unwrap", str(obj), "-o", str(unwrapped), "--resolution", "64"], capfd)[0] == 0
     status, _, err = _run(

@@ -29,8 +29,8 @@ import pytest
 
 from extrutool.core.errors import InputError, InternalError, UsageError
 
+from .formats import glb_table_problem
 from .fuzzing import harness, mutators, seeds
-from .fuzzing.formats import glb_table_problem
 
 TARGETS = harness.targets()
 SEED, SEED_SOURCE = harness.run_seed()

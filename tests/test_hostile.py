@@ -33,6 +33,7 @@ from extrutool.core.limits import limits_in_effect
 from . import no_network as network_guard
 from .conftest import deliberately_invalid
 from .corpus import make_corpus
+from .formats import png_chunks
 
 CORPUS = Path(__file__).parent / "corpus"
 HOSTILE, GOOD = CORPUS / "hostile", CORPUS / "good"
@@ -805,16 +806,9 @@ def test_png_data_size_is_what_real_pngs_inflate_to(tmp_path):
     from extrutool.core.images import encode_image, png_data_size, read_image
 
     def header_and_data(data: bytes) -> tuple[tuple[int, ...], int]:
-        at, idat, header = 8, b"", ()
-        while at < len(data):
-            length, kind = struct.unpack_from(">I4s", data, at)
-            body = data[at + 8 : at + 8 + length]
-            if kind == b"IHDR":
-                header = struct.unpack(">IIBBBBB", body)
-            elif kind == b"IDAT":
-                idat += body
-            at += 12 + length
-        return header, len(zlib.decompress(idat))
+        chunks = png_chunks(data)
+        idat = b"".join(body for kind, body in chunks if kind == b"IDAT")
+        return struct.unpack(">IIBBBBB", dict(chunks)[b"IHDR"]), len(zlib.decompress(idat))
 
     rng = np.random.default_rng(7)
     checked = set()

@@ -156,11 +156,7 @@ def _extras_textures(document: dict) -> set[str]:
 
 
 def _obj_with_texture(folder: Path, texture_name: str) -> Path:
-    obj = folder / "crate.obj"
-    builtin.write_obj(builtin.quad(), obj)
-    (folder / "crate.mtl").write_text(f"newmtl wood\nKd 1 1 1\nmap_Kd {texture_name}\n")
-    obj.write_text("mtllib crate.mtl\nusemtl wood\n" + obj.read_text())
-    return obj
+    return procedural.obj_quad(folder / "crate.obj", "wood", f"Kd 1 1 1\nmap_Kd {texture_name}")
 
 
 def test_an_obj_jpeg_texture_is_carried_byte_for_byte(tmp_path, map_file):

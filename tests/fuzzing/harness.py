@@ -32,8 +32,8 @@ from pathlib import Path
 
 from extrutool.core.errors import NOT_INPUT_EXCEPTIONS, InputError, InternalError, UsageError
 
+from ..formats import glb_table_problem
 from . import mutators, seeds
-from .formats import glb_table_problem
 from .seeds import Case
 
 ROOT = Path(__file__).resolve().parents[2]

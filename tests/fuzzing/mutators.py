@@ -29,7 +29,7 @@ import struct
 import zlib
 from collections.abc import Callable
 
-from .formats import BIN_CHUNK, JSON_CHUNK, glb_bytes, glb_chunks, glb_parts, png_bytes, png_chunks
+from ..formats import BIN_CHUNK, JSON_CHUNK, glb_bytes, glb_chunks, glb_parts, png_bytes, png_chunks
 from .seeds import MAP_KEYS, Case
 
 Mutator = Callable[[Case, random.Random], Case]

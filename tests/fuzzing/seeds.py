@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .formats import glb_document, png_image
+from ..formats import glb_document, png_image
 
 Case = dict[str, bytes]
 
@@ -300,7 +300,7 @@ def sparse_glb() -> bytes:
 
 def as_gltf(glb: bytes) -> bytes:
     """The .glb as a .gltf: its binary chunk becomes a base64 data URI."""
-    from .formats import glb_parts
+    from ..formats import glb_parts
 
     parts = glb_parts(glb)
     assert parts is not None

@@ -1,6 +1,6 @@
-"""The file formats the fuzzers take apart and put back together, written from their
-specifications with nothing but struct, zlib and json (not the readers under test): PNG chunks
-with their CRCs, and GLB chunk tables."""
+"""File formats as the tests take them apart and put them back together (the fuzzers, and tests
+that read an image without the code under test), written from their specifications with nothing
+but struct, zlib and json: PNG chunks with their CRCs, and GLB chunk tables."""
 
 from __future__ import annotations
 
