@@ -24,9 +24,10 @@ from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 
-from extrutool.core import limits
+from extrutool.core import limits, memo
 from extrutool.core.errors import InputError
 from extrutool.core.fileio import atomic_output, misnamed, readable_file
+from extrutool.core.memo import clear_caches as clear_caches  # beside the encoding the memo serves
 
 if TYPE_CHECKING:
     import OpenImageIO as oiio
@@ -206,6 +207,21 @@ def read_image(path: str | os.PathLike[str]) -> Image:
     raise InputError(problem.message + detail, p)
 
 
+def decode_file_data(data: bytes, suffix: str) -> Image | None:
+    """What :func:`read_image` gives for a file holding ``data`` and named with ``suffix`` (its
+    format may be chosen by it), decoded from ``data`` itself: a caller that keys a result by the
+    bytes it read must not decode the file again, which may have changed since. None where
+    ``data`` does not decode: :func:`read_image` of the file then says why, in its own words."""
+    with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+        tmp = Path(folder) / f"image{suffix}"
+        tmp.write_bytes(data)
+        with _decoder_chatter():  # what decoders print goes with the error read_image reports
+            try:
+                return _decode(tmp)
+            except InputError:
+                return None
+
+
 def _decode(p: Path) -> Image:
     import OpenImageIO as oiio
 
@@ -261,6 +277,24 @@ def encode_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dic
             raise OSError(errno.EIO, image_output.geterror() or oiio.geterror() or "write failed", str(path))
     finally:
         image_output.close()
+
+
+def png_bytes(pixels: np.ndarray, metadata: dict[str, str] | None = None) -> bytes:
+    """``pixels`` encoded as a PNG file's bytes, as :func:`encode_image` writes them (OpenImageIO's
+    Python binding writes only to files, with no IOProxy: hence the temporary one)."""
+    with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
+        path = Path(folder) / "image.png"
+        encode_image(pixels, path, metadata)
+        return path.read_bytes()
+
+
+def encode_png(pixels: np.ndarray, metadata: dict[str, str] | None = None) -> bytes:
+    """:func:`png_bytes`, memoised by content (:mod:`extrutool.core.memo`): the same pixels
+    (dtype, shape and bytes) and metadata (in order: the order of the file's chunks) give the
+    bytes an earlier call made, without encoding again; the encoder is deterministic, so they
+    are the bytes it would make."""
+    given = tuple((str(key), str(value)) for key, value in (metadata or {}).items())
+    return memo.remembered("png", (pixels, given), lambda: png_bytes(pixels, metadata), size=len)
 
 
 def write_image(pixels: np.ndarray, path: str | os.PathLike[str], metadata: dict[str, str] | None = None) -> Path:

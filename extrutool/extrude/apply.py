@@ -8,6 +8,7 @@ built in memory (:class:`~extrutool.gltf.mesh.SurfaceMesh`) become a document of
 from __future__ import annotations
 
 import copy
+import dataclasses
 import hashlib
 import os
 import pickle
@@ -15,16 +16,18 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pygltflib
 
 from extrutool.baking.atlas import MapAtlas, atlas_from_image, is_atlas_metadata
 from extrutool.baking.extrusion_map import ExtrusionMap, map_from_rgba
+from extrutool.core import limits, memo
 from extrutool.core.errors import ExtrutoolWarning, InputError, UsageError
-from extrutool.core.fileio import write_bytes_atomic
+from extrutool.core.fileio import readable_file, write_bytes_atomic
 from extrutool.core.march import DEFAULT_MAX_STEPS
-from extrutool.gltf.attach import attach_extrusion, targeted_primitives
+from extrutool.gltf.attach import attach_extrusion, map_content_key, targeted_primitives
 from extrutool.gltf.constants import ELEMENT_ARRAY_BUFFER
 from extrutool.gltf.document import Document, empty_document, load_document, triangle_primitives
 from extrutool.gltf.extras import CHART_MODES, DEFAULT_BASE_COLOR, DEFAULT_CHARTS, ExtrusionMaterial
@@ -33,6 +36,9 @@ from extrutool.gltf.mesh import SurfaceMesh
 from extrutool.gltf.nodes import scene_nodes
 from extrutool.unwrap.options import UnwrapOptions
 from extrutool.unwrap.unwrap import unwrap_document
+
+if TYPE_CHECKING:
+    from extrutool.core.images import Image
 
 
 @dataclass(frozen=True)
@@ -80,7 +86,11 @@ def asset_to_glb(asset: ExtrudedAsset) -> bytes:
     The bytes are those of the asset as it is now: an edit to its document since ``apply``, or a
     ``dataclasses.replace`` copy with other fields, is encoded afresh; an unchanged asset is not
     encoded twice (so its warnings, too, come once)."""
-    key = _contents_digest(asset)
+    try:
+        map_key = map_content_key(asset.extrusion_map)
+    except memo.UnkeyableContent:  # a subclass: pickled with the rest, and its images not memoised
+        map_key = None
+    key = _contents_digest(asset, map_key)
     if key is not None and key in asset._encoded:
         return asset._encoded[key]
     document = Document(
@@ -99,6 +109,7 @@ def asset_to_glb(asset: ExtrudedAsset) -> bytes:
         name=asset.name,
         with_normal_map=asset.normal_map,
         charts=asset.charts,
+        map_key=map_key,
     )
     glb = document.to_glb()
     if key is not None:
@@ -107,17 +118,19 @@ def asset_to_glb(asset: ExtrudedAsset) -> bytes:
     return glb
 
 
-def _contents_digest(asset: ExtrudedAsset) -> bytes | None:
+def _contents_digest(asset: ExtrudedAsset, map_key: bytes | None) -> bytes | None:
     """A digest of every input of :func:`asset_to_glb` as it is now (None when some part, such
     as an object put into extras, cannot be pickled: then the asset is encoded every time).
     Pickling copies everything deepcopy would, so any change to the contents changes it; at
-    worst an equal asset pickled differently misses. Costs about 5% of an encoding."""
+    worst an equal asset pickled differently misses. The map is in it as ``map_key``, its
+    :func:`~extrutool.gltf.attach.map_content_key`, where it has one (its arrays digested in
+    place, not pickled first). Costs about 5% of an encoding."""
     try:
         state = pickle.dumps(
             (
                 asset.document.gltf,
                 str(asset.document.origin),
-                asset.extrusion_map,
+                asset.extrusion_map if map_key is None else map_key,
                 asset.material,
                 asset.base_color,
                 asset.double_sided,
@@ -141,13 +154,71 @@ def save_asset(asset: ExtrudedAsset, path: str | os.PathLike[str]) -> Path:
 
 
 def load_any_map(path: str | os.PathLike[str]) -> ExtrusionMap | MapAtlas:
-    """A map file, or an atlas of several (``bake`` with several shapes), read as what it is."""
-    from extrutool.core.images import read_image
+    """A map file, or an atlas of several (``bake`` with several shapes), read as what it is.
 
-    image = read_image(path)
+    Memoised by the file's bytes (:mod:`extrutool.core.memo`), with its suffix and the input
+    limits in force: a file rewritten at the same path is read afresh, one read before is not
+    decoded again. Each call returns a map of its own (the arrays copied)."""
+    from extrutool.core.images import decode_file_data, read_image
+
+    p = readable_file(path)
+    # A file the memo could not hold is read as ever, without holding its bytes besides.
+    if not memo.enabled() or p.stat().st_size > memo.memo_budget():
+        return _map_from_image(read_image(path), path)
+    data = p.read_bytes()
+    key = memo.content_key("map file", data, p.suffix, dataclasses.astuple(limits.current()))
+    held = memo.MEMO.get(key)
+    if held is None:
+        image = decode_file_data(data, p.suffix)  # the bytes the key is made of, not the file again
+        if image is None:  # read_image's own error; or, the file rewritten since, its map, not held
+            return _map_from_image(read_image(path), path)
+        held = _frozen_map(_map_from_image(image, path))
+        memo.MEMO.put(key, held, _map_bytes(held))
+    return _copied_map(held)
+
+
+def _map_from_image(image: Image, path: str | os.PathLike[str]) -> ExtrusionMap | MapAtlas:
     if is_atlas_metadata(image.metadata):
         return atlas_from_image(image.pixels, image.metadata, path, image.bits)
     return map_from_rgba(image.pixels, image.metadata, path, image.bits)
+
+
+def _maps(emap: ExtrusionMap | MapAtlas) -> list[ExtrusionMap]:
+    return list(emap.maps.values()) if isinstance(emap, MapAtlas) else [emap]
+
+
+def _arrays(emap: ExtrusionMap) -> dict[str, np.ndarray]:
+    """The map's array fields by name (stored_rgba too, when it has one)."""
+    found = {field.name: getattr(emap, field.name) for field in dataclasses.fields(emap)}
+    return {name: value for name, value in found.items() if isinstance(value, np.ndarray)}
+
+
+def _map_bytes(emap: ExtrusionMap | MapAtlas) -> int:
+    return sum(array.nbytes for each in _maps(emap) for array in _arrays(each).values())
+
+
+def _frozen_map(emap: ExtrusionMap | MapAtlas) -> ExtrusionMap | MapAtlas:
+    """``emap`` with its arrays made read-only, to be held in the memo."""
+    for each in _maps(emap):
+        for array in _arrays(each).values():
+            memo.frozen_array(array)
+    return emap
+
+
+def _copied_map(emap: ExtrusionMap | MapAtlas) -> ExtrusionMap | MapAtlas:
+    """A map of the caller's own: the held one's arrays copied (and writable), all else shared."""
+
+    def copied(each: ExtrusionMap) -> ExtrusionMap:
+        duplicate = copy.copy(each)
+        for name, array in _arrays(each).items():
+            object.__setattr__(duplicate, name, array.copy())  # frozen: the dataclass's own setter refuses
+        return duplicate
+
+    if isinstance(emap, MapAtlas):
+        return dataclasses.replace(
+            emap, maps={name: copied(each) for name, each in emap.maps.items()}, regions=dict(emap.regions)
+        )
+    return copied(emap)
 
 
 def apply(

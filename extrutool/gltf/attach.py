@@ -17,8 +17,9 @@ does, so primitives sharing a material share one UV layout's charts.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import partial
 
@@ -27,8 +28,10 @@ import pygltflib
 
 from extrutool.baking.atlas import MapAtlas
 from extrutool.baking.extrusion_map import ExtrusionMap
+from extrutool.core import memo
 from extrutool.core.errors import ExtrutoolWarning, InputError, UsageError
 from extrutool.core.frames import vertex_tangents
+from extrutool.core.images import png_bytes
 from extrutool.gltf.constants import (
     CLAMP_TO_EDGE,
     LINEAR,
@@ -118,36 +121,102 @@ def _targets(document: Document, names: Sequence[str] | None) -> tuple[dict[int,
 
 
 @dataclass(frozen=True)
-class _Images:
-    """The three images every extruded material shares, and how a material finds its part."""
+class _Image:
+    """One of the images attaching embeds, encoded: its PNG file's bytes and its texels' digest
+    (immutable: held in the memo)."""
 
-    extrusion: np.ndarray
-    metadata: dict[str, str]
-    mask: np.ndarray | None  # None with a floor: the surface stays opaque
-    normals: np.ndarray | None
+    png: bytes
+    digest: str
+
+
+def _encoded(pixels: np.ndarray, metadata: dict[str, str] | None = None) -> _Image:
+    return _Image(png_bytes(pixels, metadata), texel_digest(pixels))
+
+
+class _MapImages:
+    """The three images every extruded material shares: the extrusion map's, its shape mask
+    (``has_mask``: none with a floor, where the surface stays opaque) and its fallback normal map
+    (``has_normals``). Each is made and encoded when first asked for (an asset whose materials
+    have textures of their own needs no fallback), and memoised under the map's
+    :func:`map_content_key` and its name: applying one map again and again encodes them once."""
+
+    def __init__(
+        self, extrusion_map: ExtrusionMap | MapAtlas, has_mask: bool, has_normals: bool, map_key: bytes | None
+    ) -> None:
+        self.map, self.has_mask, self.has_normals = extrusion_map, has_mask, has_normals
+        self._map_key = map_key
+        self._made: dict[str, _Image] = {}
+
+    def extrusion(self) -> _Image:
+        emap = self.map
+        if isinstance(emap, ExtrusionMap):
+            return self._image("extrusion", lambda: _encoded(emap.to_rgba(8), emap.metadata()))
+        return self._image("extrusion", lambda: _encoded(emap.rgba(8), emap.metadata()))
+
+    def mask(self) -> _Image:
+        return self._image("mask", lambda: _encoded(self._per_tile(shape_mask)))
+
+    def normals(self) -> _Image:
+        return self._image("normals", lambda: _encoded(self._per_tile(normal_map)))
+
+    def _per_tile(self, make: Callable[[ExtrusionMap], np.ndarray]) -> np.ndarray:
+        if isinstance(self.map, ExtrusionMap):
+            return make(self.map)
+        return self.map.pack({name: make(emap) for name, emap in self.map.maps.items()})
+
+    def _image(self, which: str, encode: Callable[[], _Image]) -> _Image:
+        if which not in self._made:
+            self._made[which] = self._memoised(which, encode)
+        return self._made[which]
+
+    def _memoised(self, which: str, encode: Callable[[], _Image]) -> _Image:
+        if not memo.enabled():
+            return encode()
+        if self._map_key is None:
+            try:
+                self._map_key = map_content_key(self.map)
+            except memo.UnkeyableContent:
+                return encode()
+        return memo.remembered(
+            "attached image", (self._map_key, which), encode, size=lambda image: len(image.png) + len(image.digest)
+        )
+
+
+_ATLAS_FIELDS = {"maps", "regions", "size", "padding"}
+
+
+def map_content_key(extrusion_map: ExtrusionMap | MapAtlas) -> bytes:
+    """A digest of everything an extrusion map (or atlas) is: every field, arrays by content.
+    What attaching makes of a map depends on nothing else, so it is memoised under this key;
+    :class:`~extrutool.core.memo.UnkeyableContent` for a subclass, whose other attributes it
+    could not know."""
+    kind = type(extrusion_map)
+    if kind is MapAtlas:
+        if {each.name for each in dataclasses.fields(MapAtlas)} != _ATLAS_FIELDS:
+            raise memo.UnkeyableContent("MapAtlas has fields this digest does not know")
+        tiles = tuple((name, map_content_key(each)) for name, each in extrusion_map.maps.items())
+        regions = tuple((name, tuple(region)) for name, region in extrusion_map.regions.items())
+        return memo.content_key("atlas", tiles, regions, tuple(extrusion_map.size), extrusion_map.padding)
+    if kind is not ExtrusionMap:
+        raise memo.UnkeyableContent(f"cannot digest a {kind.__qualname__}")
+    fields = tuple((each.name, getattr(extrusion_map, each.name)) for each in dataclasses.fields(extrusion_map))
+    return memo.content_key("extrusion map", *(part for pair in fields for part in pair))
 
 
 def _plan(
     extrusion_map: ExtrusionMap | MapAtlas,
     material: ExtrusionMaterial,
     materials: Sequence[str] | Mapping[str, str] | None,
-    with_normal_map: bool,
     origin,
-) -> tuple[_Images, Sequence[str] | None, dict[str | None, tuple[ExtrusionMaterial, dict | None]]]:
-    """The images, the material names to target, and per name (None: every target) the
-    extrusion parameters and the KHR_texture_transform of its fallback textures."""
+) -> tuple[Sequence[str] | None, dict[str | None, tuple[ExtrusionMaterial, dict | None]]]:
+    """The material names to target, and per name (None: every target) the extrusion
+    parameters and the KHR_texture_transform of its fallback textures."""
     tiles = (float(material.tiles[0]), float(material.tiles[1]))
     if isinstance(extrusion_map, ExtrusionMap):
         if isinstance(materials, Mapping):
             raise UsageError("material=tile assignments need an atlas map (bake several shapes into one)", origin)
-        images = _Images(
-            extrusion_map.to_rgba(8),
-            extrusion_map.metadata(),
-            None if material.floor else shape_mask(extrusion_map),
-            normal_map(extrusion_map) if with_normal_map else None,
-        )
         transform = {"scale": list(tiles)} if tiles != (1.0, 1.0) else None
-        return images, materials, {None: (material, transform)}
+        return materials, {None: (material, transform)}
     atlas = extrusion_map
     if not isinstance(materials, Mapping) or not materials:
         raise UsageError(
@@ -176,13 +245,7 @@ def _plan(
             map_region=atlas.regions[tile],
         )
         plan[material_name] = (per_tile, {"offset": offset, "scale": scale})
-    images = _Images(
-        atlas.rgba(8),
-        atlas.metadata(),
-        None if material.floor else atlas.pack({name: shape_mask(emap) for name, emap in atlas.maps.items()}),
-        atlas.pack({name: normal_map(emap) for name, emap in atlas.maps.items()}) if with_normal_map else None,
-    )
-    return images, list(materials), plan
+    return list(materials), plan
 
 
 def attach_extrusion(
@@ -197,6 +260,7 @@ def attach_extrusion(
     with_normal_map: bool = True,
     charts: str = DEFAULT_CHARTS,
     chart_size: int | None = None,
+    map_key: bytes | None = None,
 ) -> Attached:
     """Give the named ``materials`` (default: every material, and primitives without one) the
     extrusion; modifies ``document`` in place. With an atlas, ``materials`` maps each material
@@ -204,11 +268,14 @@ def attach_extrusion(
     ``with_normal_map``: add the fallback normal map (and the TANGENT it needs); without it
     plain viewers see the shape mask alone (with a floor: the plain surface).
     ``charts`` (one of :data:`~extrutool.gltf.extras.CHART_MODES`) says which materials get a chart map of
-    ``chart_size`` texels a side (default :data:`~extrutool.baking.charts.CHART_MAP_SIZE`)."""
+    ``chart_size`` texels a side (default :data:`~extrutool.baking.charts.CHART_MAP_SIZE`).
+    ``map_key``: the map's :func:`map_content_key` where the caller has just made it (``apply``
+    does), so that the map is not digested twice; the images made of it are memoised under it."""
     if charts not in CHART_MODES:
         raise UsageError(f"charts must be one of {', '.join(CHART_MODES)}, got {charts!r}")
     gltf = document.gltf
-    images, names, plan = _plan(extrusion_map, material, materials, with_normal_map, document.origin)
+    names, plan = _plan(extrusion_map, material, materials, document.origin)
+    images = _MapImages(extrusion_map, not material.floor, with_normal_map, map_key)
     targets, bare_primitives = _targets(document, names)
     primitives = triangle_primitives(document)
     drawn = [p for _, _, p in primitives if (p.material in targets) or (p.material is None and bare_primitives)]
@@ -236,8 +303,8 @@ def attach_extrusion(
     # A fallback image goes in only where some target lacks a texture of its own in that slot: an
     # image no material draws is bytes in every copy of the asset (and the validator's UNUSED_OBJECT).
     chosen = [gltf.materials[index] for index in targets]
-    use_mask = images.mask is not None and (adds_material or any(_base_color_texture(m) is None for m in chosen))
-    use_normals = images.normals is not None and (adds_material or any(m.normalTexture is None for m in chosen))
+    use_mask = images.has_mask and (adds_material or any(_base_color_texture(m) is None for m in chosen))
+    use_normals = images.has_normals and (adds_material or any(m.normalTexture is None for m in chosen))
     smooth: int | None = None
     if use_mask or use_normals:
         gltf.samplers.append(
@@ -248,22 +315,30 @@ def attach_extrusion(
     exact = len(gltf.samplers) - 1
     map_texture = _texture(
         document,
-        document.add_png(images.extrusion, MAP_TEXTURE_NAMES["extrusionMap"], images.metadata),
+        document.add_png_data(images.extrusion().png, MAP_TEXTURE_NAMES["extrusionMap"]),
         exact,
         MAP_TEXTURE_NAMES["extrusionMap"],
     )
-    map_digest = texel_digest(images.extrusion)  # the link's identity: readers check it (identity.py)
+    map_digest = images.extrusion().digest  # the link's identity: readers check it (identity.py)
     mask_texture = None
     if use_mask:
         mask_name = FALLBACK_NAMES["mask"]
         mask_texture = _texture(
-            document, document.add_png(images.mask, mask_name), smooth, mask_name, copy.deepcopy(FALLBACK_MARK)
+            document,
+            document.add_png_data(images.mask().png, mask_name),
+            smooth,
+            mask_name,
+            copy.deepcopy(FALLBACK_MARK),
         )
     normal_texture = None
     if use_normals:
         normals_name = FALLBACK_NAMES["normals"]
         normal_texture = _texture(
-            document, document.add_png(images.normals, normals_name), smooth, normals_name, copy.deepcopy(FALLBACK_MARK)
+            document,
+            document.add_png_data(images.normals().png, normals_name),
+            smooth,
+            normals_name,
+            copy.deepcopy(FALLBACK_MARK),
         )
 
     if adds_material:
@@ -318,26 +393,26 @@ def attach_extrusion(
         fallbacks: dict[str, str] = {}
         pbr = target.pbrMetallicRoughness or pygltflib.PbrMetallicRoughness()
         target.pbrMetallicRoughness = pbr
-        if images.mask is None:
+        if not images.has_mask:
             pass  # a floor: every pixel of the surface is drawn, so plain viewers get no mask either
         elif pbr.baseColorTexture is None:
             pbr.baseColorTexture = _texture_info(document, pygltflib.TextureInfo, mask_texture, tex_coord, transform)
             target.alphaMode, target.alphaCutoff = "MASK", 0.5
-            fallbacks["baseColorTexture"] = texel_digest(images.mask)
+            fallbacks["baseColorTexture"] = images.mask().digest
         else:
             warnings.warn(
                 f"{document.origin}: material {label} keeps its base colour texture: plain viewers show no shape mask",
                 ExtrutoolWarning,
                 stacklevel=2,
             )
-        if images.normals is None:
+        if not images.has_normals:
             pass
         elif target.normalTexture is None:
             target.normalTexture = _texture_info(
                 document, pygltflib.NormalMaterialTexture, normal_texture, tex_coord, transform
             )
             with_our_normals.add(index)
-            fallbacks["normalTexture"] = texel_digest(images.normals)
+            fallbacks["normalTexture"] = images.normals().digest
         else:
             warnings.warn(
                 f"{document.origin}: material {label} keeps its own normal map instead of the shapes' relief",

@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import struct
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import pygltflib
 from extrutool._version import __version__
 from extrutool.core.errors import InputError, UsageError
 from extrutool.core.fileio import GLTF_FILE_SUFFIXES, readable_file, write_bytes_atomic
-from extrutool.core.images import encode_image, image_mime
+from extrutool.core.images import encode_png, image_mime
 from extrutool.gltf.checks import check_asset_input, unsupported_extensions_problem
 from extrutool.gltf.compression import decompressed
 from extrutool.gltf.constants import (
@@ -123,11 +122,12 @@ class Document:
         return len(self.gltf.accessors) - 1
 
     def add_png(self, pixels: np.ndarray, name: str, metadata: dict[str, str] | None = None) -> int:
-        """Encode ``pixels`` as PNG into a new image; returns the image index."""
-        with tempfile.TemporaryDirectory(prefix="extrutool-") as folder:
-            path = Path(folder) / "image.png"
-            encode_image(pixels, path, metadata)
-            data = path.read_bytes()
+        """Encode ``pixels`` as PNG into a new image; returns the image index. Pixels encoded
+        before in this process are not encoded again (:func:`~extrutool.core.images.encode_png`)."""
+        return self.add_png_data(encode_png(pixels, metadata), name)
+
+    def add_png_data(self, data: bytes, name: str) -> int:
+        """Embed ``data``, a PNG file's bytes, as a new image; returns the image index."""
         self.gltf.images.append(pygltflib.Image(bufferView=self.add_view(data), mimeType="image/png", name=name))
         return len(self.gltf.images) - 1
 
