@@ -24,8 +24,9 @@ from pathlib import Path
 
 import pytest
 
-from extrutool.commands.arguments import _LIMIT_FLAGS, limits_from
+from extrutool.commands.arguments import limits_from
 from extrutool.commands.main import COMMANDS, build_parser
+from extrutool.core.limits import LIMIT_OPTIONS
 from extrutool.gltf.extras import ExtrusionMaterial
 
 REPO = Path(__file__).resolve().parents[1]
@@ -42,6 +43,16 @@ FOREIGN_FLAGS = {
     "--width": "gltf-transform resize's, in an example",
     "--height": "gltf-transform resize's, in an example",
     "--texture-compress": "gltf-transform optimize's, in docs/gltf-transform.md",
+    # `dask scheduler` and `dask worker`'s, for the cluster a batch runs on (docs/batch.md);
+    # tests/test_batch_dask.py starts both with them.
+    "--nthreads": "dask worker's threads per process",
+    "--nworkers": "dask worker's processes",
+    "--resources": "dask worker's resources (GL=1)",
+    "--host": "dask scheduler's and worker's address",
+    "--port": "dask scheduler's port",
+    "--scheduler-file": "dask scheduler's and worker's address file",
+    "--no-dashboard": "dask scheduler's and worker's dashboard switch",
+    "--no-nanny": "dask worker's nanny switch",
 }
 
 #: Real flags no test needs to pass on a command line, each with why.
@@ -52,7 +63,7 @@ NOT_EXERCISED = {
 }
 
 #: The input limits: one option group every command that reads inputs takes.
-LIMIT_FLAGS = {flag for flag, *_ in _LIMIT_FLAGS}
+LIMIT_FLAGS = {option.flag for option in LIMIT_OPTIONS}
 
 OTHER_PROGRAM = re.compile(r"python3? -m (?!extrutool\b)\S|(^|[`\s])(npm|node|pytest) ")
 FLAG = re.compile(r"(?<![\w-])--[a-z][a-z0-9]*(?:-[a-z0-9]+)*(?![\w>-])")
@@ -362,9 +373,9 @@ def test_every_command_reading_inputs_takes_each_limit_into_effect(command):
     required = {"apply": ["-m", "map.png", "--depth", "1"]}.get(command, [])
     output = [] if command == "validate" else ["-o", "out.x"]
     argv = [command, "input.x", *output, *required]
-    for number, (flag, field, scale, _) in enumerate(_LIMIT_FLAGS):
-        args = build_parser(command).parse_args([*argv, flag, str(number + 2)])
-        assert limits_from(args) == {field: (number + 2) * scale}, flag
+    for number, option in enumerate(LIMIT_OPTIONS):
+        args = build_parser(command).parse_args([*argv, option.flag, str(number + 2)])
+        assert limits_from(args) == {option.field: (number + 2) * option.scale}, option.flag
 
 
 def test_the_walker_sees_command_lines_and_nothing_else():

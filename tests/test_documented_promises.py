@@ -821,16 +821,15 @@ def test_the_limits_table_is_the_code():
     """untrusted-assets.md's table: its flags are the commands' limit flags, each default is
     DEFAULT_LIMITS's, the commands that take them are the ones that do, and "nests more than 100
     levels deep" is the reader's bound."""
-    from extrutool.commands.arguments import _LIMIT_FLAGS
     from extrutool.commands.main import COMMANDS
-    from extrutool.core.limits import DEFAULT_LIMITS, MIB
+    from extrutool.core.limits import DEFAULT_LIMITS, LIMIT_OPTIONS, MIB
     from extrutool.gltf.reader import MAX_JSON_DEPTH
 
     text = (DOCS / "untrusted-assets.md").read_text()
     rows = dict(re.findall(r"^\|[^|]+\| `(--[a-z-]+)` \| ([^|]+) \|$", text, re.M))
-    assert set(rows) == {flag for flag, *_ in _LIMIT_FLAGS}
+    assert set(rows) == {option.flag for option in LIMIT_OPTIONS}
     words = {"million": 1_000_000}
-    for flag, field, _, _ in _LIMIT_FLAGS:
+    for flag, field in ((o.flag, o.field) for o in LIMIT_OPTIONS):
         stated = rows[flag].strip().replace(",", "")
         if stated.endswith("²"):
             value = int(stated[:-1]) ** 2

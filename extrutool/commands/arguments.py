@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from extrutool.core.errors import UsageError
-from extrutool.core.limits import DEFAULT_LIMITS, MIB
+from extrutool.core.limits import DEFAULT_LIMITS, LIMIT_OPTIONS
 from extrutool.core.march import MAX_STEPS_LIMIT
 from extrutool.unwrap.options import (
     DEFAULT_PADDING,
@@ -125,38 +125,25 @@ def require_suffix(path: Path, suffixes: tuple[str, ...]) -> None:
 # Input limits: the flags of every command that reads inputs.
 
 _limit_value = bounded(int, lambda v: v >= 1, "must be a positive integer")
-#: (flag, Limits field, scale from the flag's unit to the field's, help).
-_LIMIT_FLAGS = (
-    ("--max-image-pixels", "image_pixels", 1, "pixels of one decoded image (width x height)"),
-    ("--max-image-mb", "image_bytes", MIB, "MiB of one decoded image (as 32-bit floats)"),
-    ("--max-data-uri-mb", "data_uri_bytes", MIB, "MiB of one base64 data URI, decoded"),
-    ("--max-triangles", "triangles", 1, "triangles of one asset"),
-    ("--max-file-mb", "file_bytes", MIB, "MiB of one input file (an asset, or a buffer or image beside it)"),
-    ("--max-gltf-objects", "gltf_objects", 1, "JSON objects and arrays of one glTF document"),
-    (
-        "--max-mesh-parse-mb",
-        "mesh_parse_bytes",
-        MIB,
-        "MiB trimesh may take to parse one OBJ, PLY or STL file, estimated from its own counts",
-    ),
-)
 
 
 def add_limit_arguments(parser: argparse.ArgumentParser) -> None:
     group = parser.add_argument_group(
         "input limits", "what an input may make extrutool allocate, checked before it does (untrusted assets)"
     )
-    for flag, field, scale, what in _LIMIT_FLAGS:
-        default = getattr(DEFAULT_LIMITS, field) // scale
-        group.add_argument(flag, type=_limit_value, default=None, metavar="N", help=f"{what} (default {default:,})")
+    for option in LIMIT_OPTIONS:
+        default = getattr(DEFAULT_LIMITS, option.field) // option.scale
+        group.add_argument(
+            option.flag, type=_limit_value, default=None, metavar="N", help=f"{option.help} (default {default:,})"
+        )
 
 
 def limits_from(args: argparse.Namespace) -> dict[str, int]:
     """The limits the flags change (none for a command without them), for ``limits_in_effect``."""
     return {
-        field: value * scale
-        for flag, field, scale, _ in _LIMIT_FLAGS
-        if (value := getattr(args, flag.lstrip("-").replace("-", "_"), None)) is not None
+        option.field: value * option.scale
+        for option in LIMIT_OPTIONS
+        if (value := getattr(args, option.flag.lstrip("-").replace("-", "_"), None)) is not None
     }
 
 

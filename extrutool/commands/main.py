@@ -44,6 +44,10 @@ COMMANDS = {
         "extrutool.commands.preview",
         "Render a glTF asset headless (EGL) to an RGBA PNG.",
     ),
+    "batch": (
+        "extrutool.commands.batch",
+        "Run a plan of many jobs (bake, apply, preview, validate) on warm workers, locally or on Dask.",
+    ),
     "bench": (
         "extrutool.commands.bench",
         "Measure what accuracy costs in time; write the reports to docs/.",

@@ -36,6 +36,34 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits()
+
+
+@dataclass(frozen=True)
+class LimitOption:
+    """A limit as users set it: ``--max-image-mb N`` on the command line, ``max_image_mb = N`` in a
+    batch plan, counted in ``scale`` units of the :class:`Limits` field."""
+
+    flag: str
+    field: str
+    scale: int
+    help: str
+
+
+#: Every limit users can set, in the order commands list them.
+LIMIT_OPTIONS = (
+    LimitOption("--max-image-pixels", "image_pixels", 1, "pixels of one decoded image (width x height)"),
+    LimitOption("--max-image-mb", "image_bytes", MIB, "MiB of one decoded image (as 32-bit floats)"),
+    LimitOption("--max-data-uri-mb", "data_uri_bytes", MIB, "MiB of one base64 data URI, decoded"),
+    LimitOption("--max-triangles", "triangles", 1, "triangles of one asset"),
+    LimitOption("--max-file-mb", "file_bytes", MIB, "MiB of one input file (an asset, or a buffer or image beside it)"),
+    LimitOption("--max-gltf-objects", "gltf_objects", 1, "JSON objects and arrays of one glTF document"),
+    LimitOption(
+        "--max-mesh-parse-mb",
+        "mesh_parse_bytes",
+        MIB,
+        "MiB trimesh may take to parse one OBJ, PLY or STL file, estimated from its own counts",
+    ),
+)
 _current: ContextVar[Limits] = ContextVar("extrutool_limits", default=DEFAULT_LIMITS)
 
 

@@ -1,0 +1,336 @@
+"""``extrutool.batch.run``: a plan's jobs on warm workers, with a bake cache, resume and a report.
+
+The order of work: the plan is read and checked whole (a mistake stops everything before any
+work); the output folder is locked against a second batch; each distinct shape is baked once into
+``OUTDIR/.extrutool-cache/maps/`` (or found there, baked by an earlier batch); then every job runs.
+A job that fails is recorded with its one-line error and the others go on. Ctrl-C (or SIGTERM)
+stops the workers, keeps every finished output, removes staged files and still writes the report.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime
+import json
+import os
+import re
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from extrutool._version import __version__
+from extrutool.batch.engines import DaskEngine, LocalEngine, WorkerLost
+from extrutool.batch.job import (
+    STATUS_CANCELLED,
+    STATUS_FAILED,
+    STATUS_OK,
+    STATUS_SKIPPED,
+    BakeResult,
+    JobResult,
+    output_paths,
+)
+from extrutool.batch.plan import CACHE_FOLDER, Job, Plan, load_plan
+from extrutool.core.errors import UsageError
+from extrutool.core.fileio import output_folder, write_bytes_atomic
+
+#: The names atomic writes give their temporary files (``core.fileio.atomic_output``, and the
+#: jobs' staged outputs): ``.NAME.XXXXXXXX.tmp.SUFFIX``.
+_STAGED_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp(\.[A-Za-z0-9]+)?$")
+#: How many times a job whose local worker died is tried again, alone, before it counts as failed.
+_LOST_WORKER_TRIES = 1
+
+
+@dataclass
+class BatchReport:
+    """What a batch did: every bake and job with its status, error, timings and outputs, and the totals."""
+
+    plan: str
+    out: str
+    engine: dict[str, Any]
+    started: str
+    wall_s: float = 0.0
+    bakes: list[BakeResult] = field(default_factory=list)
+    jobs: list[JobResult] = field(default_factory=list)
+    interrupted: bool = False
+
+    @property
+    def totals(self) -> dict[str, Any]:
+        counts = {status: 0 for status in (STATUS_OK, STATUS_SKIPPED, STATUS_FAILED, STATUS_CANCELLED)}
+        for result in self.jobs:
+            counts[result.status] += 1
+        ran = [r for r in self.jobs if r.status == STATUS_OK]
+        return {
+            "jobs": len(self.jobs),
+            **counts,
+            "bakes": len(self.bakes),
+            "bakes_cached": sum(b.cached for b in self.bakes),
+            "bakes_failed": sum(b.error is not None for b in self.bakes),
+            "wall_s": round(self.wall_s, 3),
+            "jobs_per_s": round(len(ran) / self.wall_s, 3) if self.wall_s > 0 else 0.0,
+        }
+
+    @property
+    def failed(self) -> list[JobResult]:
+        return [r for r in self.jobs if r.status == STATUS_FAILED]
+
+    @property
+    def exit_status(self) -> int:
+        """0 when every job is done or up to date, 1 when any failed, 130 when interrupted."""
+        return 130 if self.interrupted else 1 if self.failed else 0
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "extrutool": __version__,
+            "plan": self.plan,
+            "out": self.out,
+            "engine": self.engine,
+            "started": self.started,
+            "interrupted": self.interrupted,
+            "totals": self.totals,
+            "bakes": [vars(b) for b in self.bakes],
+            "jobs": [r.as_dict() for r in self.jobs],
+        }
+
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        return write_bytes_atomic(path, (json.dumps(self.as_dict(), indent=1) + "\n").encode())
+
+
+def run(
+    plan: str | os.PathLike[str] | Plan,
+    out: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = False,
+    report: str | os.PathLike[str] | None = None,
+    progress: bool | None = None,
+) -> BatchReport:
+    """Run ``plan`` (a TOML file, or a :class:`~extrutool.batch.plan.Plan`) into the folder ``out``.
+
+    ``workers`` local processes (default: one per core), or the Dask cluster whose scheduler is at
+    ``scheduler`` (``tcp://host:port``). ``resume`` skips jobs whose outputs match their record
+    (same inputs, options and extrutool version, by content). ``report`` is a JSON file to write.
+    ``progress`` shows a progress bar on stderr (default: when stderr is a terminal). Returns the
+    report; raises :class:`~extrutool.batch.plan.PlanError` for a bad plan, before any work, and
+    KeyboardInterrupt after cleaning up when interrupted (the report written first).
+    """
+    checked = plan if isinstance(plan, Plan) else load_plan(plan, out)  # every mistake, before any work
+    folder = output_folder(out, "batch")
+    if report is not None and Path(report).resolve().parent == (folder / CACHE_FOLDER).resolve():
+        raise UsageError("the report must not go inside the batch's own folder", report)
+    if scheduler is not None and workers is not None:
+        raise UsageError("--workers is for local workers: a Dask cluster has its own")
+    with _locked(folder), _interruptible():
+        sweep_staged(folder)
+        engine = DaskEngine(scheduler, checked.path.resolve().parent, folder.resolve()) if scheduler else None
+        engine = engine or LocalEngine(workers)
+        result = BatchReport(
+            plan=str(checked.path),
+            out=str(folder),
+            engine=engine.describe(),
+            started=datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
+        )
+        started = time.perf_counter()
+        runner = _Runner(engine, checked, folder, resume, result, _progress_bar(checked, progress))
+        try:
+            runner.run()
+        except KeyboardInterrupt:
+            result.interrupted = True
+            runner.cancel_rest()
+            raise
+        finally:
+            runner.close()
+            sweep_staged(folder)
+            result.wall_s = time.perf_counter() - started
+            result.jobs.sort(key=lambda r: (r.job, r.input))
+            if report is not None:
+                result.write(report)
+    return result
+
+
+class _Runner:
+    def __init__(self, engine: Any, plan: Plan, out: Path, resume: bool, report: BatchReport, bar: Any) -> None:
+        self.engine, self.plan, self.out, self.resume, self.report, self.bar = engine, plan, out, resume, report, bar
+        self.in_flight: dict[Any, Any] = {}  # future -> the bake spec or (job number, map path)
+        self.finished: set[int] = set()  # indices into plan.jobs
+        self.killed = False
+
+    def run(self) -> None:
+        maps = self.bake()
+        runnable: list[tuple[int, str | None]] = []
+        for index, job in enumerate(self.plan.jobs):
+            if job.bake is None:
+                runnable.append((index, None))
+                continue
+            baked = maps[job.bake.key]
+            if baked.error is None:
+                runnable.append((index, baked.map))
+            else:
+                error = f"bake of {baked.shape} failed: {baked.error}"
+                self.done(index, self.failed(job, error, baked.exit_status))
+        suspects = self.run_jobs(runnable, self.engine.window)
+        for _ in range(_LOST_WORKER_TRIES):  # each alone now: a crash names its own job
+            suspects = self.run_jobs(list(suspects), 1)
+        for (index, _), why in suspects.items():
+            self.done(index, self.failed(self.plan.jobs[index], f"{why}; tried {1 + _LOST_WORKER_TRIES} times", 3))
+
+    def bake(self) -> dict[str, BakeResult]:
+        results: dict[str, BakeResult] = {}
+        waiting = {}
+        for spec in self.plan.bakes:
+            target = self.out / CACHE_FOLDER / "maps" / spec.cache_name
+            if target.is_file():  # content-addressed: a map with this name is this bake's
+                results[spec.key] = BakeResult(spec.key, str(spec.shape), str(target), cached=True)
+                self.advance()
+            else:
+                waiting[self.engine.submit_bake(spec, str(self.out))] = spec
+        self.in_flight = dict(waiting)
+        while self.in_flight:
+            for future in self.engine.wait(self.in_flight):
+                spec = self.in_flight.pop(future)
+                try:
+                    baked = self.engine.outcome(future)
+                except WorkerLost as lost:
+                    self.engine.restart()
+                    baked = BakeResult(spec.key, str(spec.shape), "", cached=False, error=str(lost), exit_status=3)
+                results[spec.key] = baked
+                self.advance()
+        self.report.bakes = [results[spec.key] for spec in self.plan.bakes]
+        return results
+
+    def run_jobs(self, work: list[tuple[int, str | None]], window: int) -> dict[tuple[int, str | None], str]:
+        """Run ``work`` (job index, map path) with at most ``window`` jobs handed out; returns the
+        jobs whose worker died, with why."""
+        queue = list(reversed(work))
+        lost: dict[tuple[int, str | None], str] = {}
+        while queue or self.in_flight:
+            while queue and len(self.in_flight) < window:
+                index, map_path = item = queue.pop()
+                future = self.engine.submit_job(self.plan.jobs[index], str(self.out), self.resume, map_path)
+                self.in_flight[future] = item
+            for future in self.engine.wait(self.in_flight):
+                item = self.in_flight.pop(future)
+                try:
+                    result = self.engine.outcome(future)
+                except WorkerLost as why:
+                    self.engine.restart()
+                    lost[item] = str(why)
+                    continue
+                self.done(item[0], result)
+        return lost
+
+    def done(self, index: int, result: JobResult) -> None:
+        self.report.jobs.append(result)
+        self.finished.add(index)
+        self.advance()
+
+    def advance(self) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def failed(self, job: Job, error: str, status: int) -> JobResult:
+        result = JobResult(job.label, job.number, str(job.input), STATUS_FAILED, error=error, exit_status=status)
+        result.outputs = {kind: str(path) for kind, path in output_paths(job, self.out).items()}
+        return result
+
+    def cancel_rest(self) -> None:
+        """Interrupted: stop the workers; every job not finished is recorded as cancelled."""
+        self.killed = True
+        self.close()
+        for index, job in enumerate(self.plan.jobs):
+            if index not in self.finished:
+                self.report.jobs.append(JobResult(job.label, job.number, str(job.input), STATUS_CANCELLED))
+                self.finished.add(index)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+        if self.engine is None:
+            return
+        if isinstance(self.engine, DaskEngine):
+            self.engine.close(kill=self.killed, futures=list(self.in_flight))
+        else:
+            self.engine.close(kill=self.killed)
+        self.engine = None
+
+
+def sweep_staged(folder: Path) -> list[Path]:
+    """Remove temporary files that a killed batch (or worker) left in the output folder."""
+    removed = []
+    for root, _, names in os.walk(folder):
+        for name in names:
+            if _STAGED_NAME.match(name):
+                path = Path(root) / name
+                with contextlib.suppress(FileNotFoundError):
+                    path.unlink()
+                    removed.append(path)
+    return removed
+
+
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """Hold the output folder's lock: two batches writing one folder would sweep each other's files."""
+    cache = folder / CACHE_FOLDER
+    cache.mkdir(exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    with open(cache / "lock", "a+") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            raise UsageError(f"another batch ({holder}) is writing into this folder", folder) from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}")
+        handle.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+@contextlib.contextmanager
+def _interruptible() -> Iterator[None]:
+    """SIGTERM (a CI timeout, a scheduler's kill) stops the batch as Ctrl-C does."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _progress_bar(plan: Plan, wanted: bool | None) -> Any:
+    """tqdm on stderr: jobs done, their rate and the time left; none when stderr is not a terminal."""
+    if wanted is None:
+        wanted = sys.stderr.isatty()
+    if not wanted:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=len(plan.jobs) + len(plan.bakes), unit="job", desc="batch", file=sys.stderr, smoothing=0.1)
+
+
+def summary(report: BatchReport) -> str:
+    """The one line ``extrutool batch`` ends with."""
+    totals = report.totals
+    parts = [f"{totals[s]} {s}" for s in (STATUS_OK, STATUS_SKIPPED, STATUS_FAILED, STATUS_CANCELLED) if totals[s]]
+    rate = f", {totals['jobs_per_s']:.2f} jobs/s" if totals[STATUS_OK] else ""
+    return f"batch: {totals['jobs']} jobs in {report.wall_s:.1f} s{rate}: {', '.join(parts) or 'none'}"
