@@ -15,9 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "-o", "--output", required=True, metavar="OUTDIR", help="folder for the outputs (made if need be)"
     )
-    parser.add_argument(
-        "--workers", type=_workers, metavar="N", help="local worker processes (default: one per core)"
-    )
+    parser.add_argument("--workers", type=_workers, metavar="N", help="local worker processes (default: one per core)")
     parser.add_argument(
         "--scheduler",
         metavar="ADDRESS",
