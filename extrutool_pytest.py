@@ -24,6 +24,7 @@ import pytest
 UPDATE_OPTION = "--extrutool-update-goldens"
 #: ``user_properties`` keys a check records, read back from the reports.
 CHECKED, WRITTEN, KEPT = "extrutool_golden_checked", "extrutool_golden_written", "extrutool_golden_kept"
+TIMED = "extrutool_golden_timed"  # a check that rendered: its time and its process's render counters
 DEFAULT_FAILURES = "extrutool-golden-failures"
 #: The images a mismatch leaves (``<view>-actual.png``...): the only files a new session clears.
 FAILURE_IMAGE_SUFFIXES = ("-actual.png", "-expected.png", "-diff.png", "-compare.png")
@@ -142,6 +143,7 @@ class _Run:
         self.checked: set[str] = set()
         self.written: list[dict[str, str]] = []
         self.kept: list[dict[str, str]] = []
+        self.timed: list[dict[str, Any]] = []
         self.test_files: set[Path] = set()
 
     def pytest_sessionstart(self) -> None:
@@ -161,11 +163,15 @@ class _Run:
                 self.written.append(value)
             elif key == KEPT:
                 self.kept.append(value)
+            elif key == TIMED:
+                self.timed.append(value)
 
     def pytest_terminal_summary(self, terminalreporter: Any) -> None:
         config = self.config
         if _is_worker(config):
             return
+        if self.timed:  # first: the sections below run to the end of the summary
+            terminalreporter.write_line(warm_renderer_summary(self.timed))
         if config.getoption("extrutool_update_goldens") and (self.written or self.kept):
             terminalreporter.write_sep(
                 "-", f"extrutool: wrote {_renders(len(self.written))}, kept {len(self.kept)} within tolerance"
@@ -174,6 +180,40 @@ class _Run:
                 terminalreporter.write_line(f"  {shown(config, Path(entry['path']))}: {entry['figures']}")
         if config.getoption("--extrutool-orphans"):
             _report_orphans(terminalreporter, config, self)
+
+
+def warm_renderer_summary(timed: list[dict[str, Any]]) -> str:
+    """The run's golden checks in one line: how many, the GL set-up they paid for (each
+    process's counters as its last check saw them, summed over processes), and the time per
+    check, the first of each process (which creates the context) apart."""
+    last: dict[int, dict[str, int]] = {}
+    for entry in sorted(timed, key=lambda e: e["order"]):
+        last[entry["process"]] = entry["counters"]
+    totals = {key: sum(counters.get(key, 0) for counters in last.values()) for key in _SUMMED_COUNTERS}
+    first = [entry["ms"] for entry in timed if entry["order"] == 1]
+    rest = [entry["ms"] for entry in timed if entry["order"] != 1]
+    processes = f" in {len(last)} processes" if len(last) > 1 else ""
+    line = (
+        f"extrutool: {_plural(len(timed), 'golden check')}{processes}, "
+        f"{_plural(totals['contexts_created'], 'GL context')}, "
+        f"{_plural(totals['programs_compiled'], 'program')} compiled, "
+        f"{_plural(totals['framebuffers_created'], 'render target')} created"
+    )
+    starts = f"first {_mean_ms(first)}" if len(first) == 1 else f"first of each process {_mean_ms(first)} on average"
+    if rest:
+        return f"{line}; {_mean_ms(rest)} per check after the first ({starts})"
+    return f"{line}; {starts}"
+
+
+_SUMMED_COUNTERS = ("contexts_created", "programs_compiled", "framebuffers_created")
+
+
+def _plural(count: int, noun: str) -> str:
+    return f"{count} {noun}{'' if count == 1 else 's'}"
+
+
+def _mean_ms(values: list[float]) -> str:
+    return f"{sum(values) / len(values):.0f} ms" if values else "no time"
 
 
 def _report_orphans(terminalreporter: Any, config: pytest.Config, run: _Run) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+from collections import Counter
+from dataclasses import asdict, dataclass
 
 import moderngl
 
@@ -14,6 +16,35 @@ REQUIRED_GL_VERSION = 330
 
 _context: moderngl.Context | None = None
 _home: moderngl.Framebuffer | None = None
+_counts: Counter[str] = Counter()
+
+
+@dataclass(frozen=True)
+class RenderCounters:
+    """What this process's rendering has created so far (each counts creations, never reuses):
+    a warm process renders asset after asset with one context, each program compiled once and
+    a render target per size."""
+
+    contexts_created: int = 0
+    programs_compiled: int = 0
+    framebuffers_created: int = 0
+    scenes_uploaded: int = 0
+    frames_rendered: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+
+def render_counters() -> RenderCounters:
+    """The process's counts so far (cheap: a few ints)."""
+    return RenderCounters(**_counts)
+
+
+def count_created(what: str) -> None:
+    """Count one creation of ``what`` (a :class:`RenderCounters` field)."""
+    if what not in RenderCounters.__dataclass_fields__:
+        raise ValueError(f"no render counter named {what!r}")
+    _counts[what] += 1
 
 
 class RenderEnvironmentError(ExtrutoolError):
@@ -44,6 +75,7 @@ def get_context() -> moderngl.Context:
     if _context is None:
         os.environ.setdefault("EGL_LOG_LEVEL", "fatal")  # keep libEGL's probing chatter off stderr
         _context = _create()
+        count_created("contexts_created")
         _home = _context.simple_framebuffer((1, 1))
     return _context
 

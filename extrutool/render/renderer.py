@@ -2,12 +2,16 @@
 
 A :class:`SceneRenderer` uploads a scene once (vertex buffers, map textures) and renders as
 many frames of it as asked (views, benchmark repeats); a frame's time covers its draw calls
-only, never uploads or read-back.
+only, never uploads or read-back. What does not depend on the scene stays with the process's
+context from one renderer to the next (a golden suite or a batch worker renders asset after
+asset): the compiled programs (:func:`program_cache`) and the render targets, by size
+(:func:`render_targets`). :func:`~extrutool.render.context.render_counters` shows it.
 """
 
 from __future__ import annotations
 
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field, replace
 from types import TracebackType
 
@@ -21,7 +25,7 @@ from extrutool.gltf.constants import MIRRORED_REPEAT, REPEAT
 from extrutool.gltf.extras import ExtrusionMaterial
 from extrutool.gltf.materials import TEXTURE_SLOTS, SurfaceMaterial, TextureRef
 from extrutool.gltf.scene import Primitive, Scene
-from extrutool.render.context import RenderEnvironmentError, get_context, park_framebuffer
+from extrutool.render.context import RenderEnvironmentError, count_created, get_context, park_framebuffer
 from extrutool.render.features import MAX_LIGHTS, RenderFeatures
 from extrutool.render.options import GROUND_RADIANCE, KEY_IRRADIANCE, SKY_RADIANCE, RenderOptions
 from extrutool.render.programs import ProgramCache
@@ -34,6 +38,12 @@ _SLOT_UNITS = {slot: 4 + number for number, slot in enumerate(TEXTURE_SLOTS)}
 _SRGB_SLOTS = frozenset({"base_color", "emissive"})
 _GL_SRGB8_ALPHA8 = 0x8C43
 _DEFAULT_FILTERS = (moderngl.LINEAR, moderngl.LINEAR_MIPMAP_LINEAR)  # glTF's "auto": magnification, minification
+#: Render targets kept for reuse, each a (width, height, stats) combination: a suite or a batch
+#: renders at a few sizes; beyond this many, the least recently used is freed.
+MAX_KEPT_TARGETS = 4
+#: Targets larger than this (in pixels) are freed with the renderer that used them: a one-off
+#: poster-sized frame should not hold hundreds of megabytes for the rest of the process.
+MAX_KEPT_TARGET_PIXELS = 4096 * 4096
 
 
 @dataclass(frozen=True)
@@ -105,13 +115,92 @@ def meets_other_surfaces(scene: Scene, primitive: Primitive) -> bool:
     return len(scene.primitives) > 1 or not _is_planar(primitive)
 
 
+class _CountedProgramCache(ProgramCache):
+    """A program cache that counts its compilations (``render_counters().programs_compiled``):
+    a program it has not handed out before was just compiled, since the cache never lets one go."""
+
+    def __init__(self, ctx: moderngl.Context) -> None:
+        super().__init__(ctx)
+        self._handed_out: set[int] = set()  # ids of the cache's programs, alive as long as it is
+
+    def get(self, features: RenderFeatures) -> moderngl.Program:
+        program = super().get(features)
+        if id(program) not in self._handed_out:
+            self._handed_out.add(id(program))
+            count_created("programs_compiled")
+        return program
+
+
 def program_cache(ctx: moderngl.Context) -> ProgramCache:
     """The program cache of ``ctx``, kept on the context itself: it lives and dies with its
     context, and a later context (which may reuse a freed one's id) starts with its own."""
     cache = getattr(ctx, "_extrutool_programs", None)
     if cache is None:
-        cache = ctx._extrutool_programs = ProgramCache(ctx)
+        cache = ctx._extrutool_programs = _CountedProgramCache(ctx)
     return cache
+
+
+class RenderTargets:
+    """The framebuffers of one context by (width, height, stats), shared by every renderer on it:
+    at most :data:`MAX_KEPT_TARGETS`, the least recently used freed first. Sharing is safe because
+    a frame binds its target, draws, reads it back and parks it before the next frame starts."""
+
+    def __init__(self, ctx: moderngl.Context, capacity: int = MAX_KEPT_TARGETS) -> None:
+        self.ctx = ctx
+        self.capacity = capacity
+        self._kept: OrderedDict[tuple[int, int, bool], tuple[moderngl.Framebuffer, list]] = OrderedDict()
+
+    def __len__(self) -> int:
+        return len(self._kept)
+
+    def get(self, width: int, height: int, stats: bool) -> moderngl.Framebuffer:
+        """A framebuffer of that size: colour (RGBA8; with ``stats`` a second, RGBA32F) and depth."""
+        key = (width, height, stats)
+        if key in self._kept:
+            self._kept.move_to_end(key)
+            return self._kept[key][0]
+        while len(self._kept) >= self.capacity:
+            self._free(self._kept.popitem(last=False)[1])
+        ctx = self.ctx
+        attachments = [ctx.renderbuffer((width, height), 4)]
+        if stats:
+            attachments.append(ctx.renderbuffer((width, height), 4, dtype="f4"))
+        depth = ctx.depth_renderbuffer((width, height))
+        try:
+            framebuffer = ctx.framebuffer(color_attachments=attachments, depth_attachment=depth)
+        except BaseException:
+            for attachment in (*attachments, depth):
+                attachment.release()
+            raise
+        count_created("framebuffers_created")
+        self._kept[key] = (framebuffer, [*attachments, depth])
+        return framebuffer
+
+    def release(self) -> None:
+        """Free every kept framebuffer (the next frame makes its own again)."""
+        while self._kept:
+            self._free(self._kept.popitem()[1])
+
+    def trim(self) -> None:
+        """Free the kept framebuffers larger than :data:`MAX_KEPT_TARGET_PIXELS`."""
+        for key in [key for key in self._kept if key[0] * key[1] > MAX_KEPT_TARGET_PIXELS]:
+            self._free(self._kept.pop(key))
+
+    @staticmethod
+    def _free(target: tuple[moderngl.Framebuffer, list]) -> None:
+        park_framebuffer()  # never delete the bound framebuffer (see park_framebuffer)
+        framebuffer, attachments = target
+        framebuffer.release()
+        for attachment in attachments:
+            attachment.release()
+
+
+def render_targets(ctx: moderngl.Context) -> RenderTargets:
+    """The render targets of ``ctx``, kept on the context as its programs are."""
+    targets = getattr(ctx, "_extrutool_targets", None)
+    if targets is None:
+        targets = ctx._extrutool_targets = RenderTargets(ctx)
+    return targets
 
 
 def _vertex_data(primitive: Primitive) -> tuple[bytes, tuple[str, ...], bytes]:
@@ -184,8 +273,8 @@ class SceneRenderer:
         self.scene = scene
         self.ctx = get_context()
         self._programs = program_cache(self.ctx)
+        self._targets = render_targets(self.ctx)
         self._uploaded: list[_Uploaded] = []
-        self._targets: dict[tuple[int, int, bool], tuple[moderngl.Framebuffer, list]] = {}
         self._textures: dict[tuple[int, bool], moderngl.Texture] = {}  # (glTF texture, sRGB) -> texture
         self._released = False
         try:
@@ -194,6 +283,7 @@ class SceneRenderer:
         except BaseException:
             self.release()
             raise
+        count_created("scenes_uploaded")
 
     def __enter__(self) -> SceneRenderer:
         return self
@@ -202,18 +292,15 @@ class SceneRenderer:
         self.release()
 
     def release(self) -> None:
-        """Free everything this renderer made on the GPU; it renders no more frames after this."""
+        """Free everything this renderer made on the GPU (the context's programs and render
+        targets stay, for the next renderer); it renders no more frames after this."""
         self._released = True
         park_framebuffer()
-        for framebuffer, attachments in self._targets.values():
-            framebuffer.release()
-            for attachment in attachments:
-                attachment.release()
+        self._targets.trim()
         for uploaded in self._uploaded:
             uploaded.release()
         for texture in self._textures.values():
             texture.release()
-        self._targets.clear()
         self._uploaded.clear()
         self._textures.clear()
 
@@ -313,17 +400,6 @@ class SceneRenderer:
         )
         return texture, sampler
 
-    def _target(self, width: int, height: int, stats: bool) -> moderngl.Framebuffer:
-        key = (width, height, stats)
-        if key not in self._targets:
-            attachments = [self.ctx.renderbuffer((width, height), 4)]
-            if stats:
-                attachments.append(self.ctx.renderbuffer((width, height), 4, dtype="f4"))
-            depth = self.ctx.depth_renderbuffer((width, height))
-            framebuffer = self.ctx.framebuffer(color_attachments=attachments, depth_attachment=depth)
-            self._targets[key] = (framebuffer, [*attachments, depth])
-        return self._targets[key][0]
-
     def render(self, options: RenderOptions) -> Frame:
         """One frame: the image, its draw time and (with ``options.stats``) per-pixel figures."""
         if self._released:
@@ -335,7 +411,7 @@ class SceneRenderer:
         view_projection = camera.view_projection(width / height).astype(np.float32)
         lights = np.asarray(options.light, np.float64).reshape(-1, 3)
         lights = (lights / np.linalg.norm(lights, axis=1, keepdims=True)).astype(np.float32)
-        framebuffer = self._target(width, height, options.stats)
+        framebuffer = self._targets.get(width, height, options.stats)
         try:
             framebuffer.use()
             ctx.viewport = (0, 0, width, height)
@@ -380,6 +456,7 @@ class SceneRenderer:
             framebuffer.depth_mask = True
             park_framebuffer()
             ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE | moderngl.BLEND)
+        count_created("frames_rendered")
         image = np.ascontiguousarray(np.frombuffer(pixels, np.uint8).reshape(height, width, 4)[::-1])  # bottom up
         if blended:
             image = _unpremultiplied(image)

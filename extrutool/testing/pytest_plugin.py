@@ -19,6 +19,12 @@ fails, and is never written.
 Every path the plugin prints, and the update command, is relative to the folder pytest was
 started in, whatever the test does with its working directory.
 
+The renderer stays warm for the whole session: one GL context per process, created by the
+first check, each shader program compiled once and render targets reused by size
+(:mod:`extrutool.render.renderer`), so only the first check of a process pays the start-up.
+Each check records its time and the process's render counters, and the end of the run prints
+them in one line (with pytest-xdist, every worker's, summed on the controller).
+
 Goldens are llvmpipe renders (Mesa's software rasteriser, the same on every machine); on any
 other renderer, or with no OpenGL at all, the check is skipped with the reason, and fails
 instead under CI=true. The pytest entry point is the top-level module ``extrutool_pytest``,
@@ -27,7 +33,10 @@ which imports this only when a test asks for the fixture.
 
 from __future__ import annotations
 
+import itertools
+import os
 import shlex
+import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,7 +65,7 @@ from extrutool.testing.goldens import (
     tolerance_named,
     write_golden,
 )
-from extrutool_pytest import CHECKED, KEPT, UPDATE_OPTION, WRITTEN, failures_root, goldens_root, shown
+from extrutool_pytest import CHECKED, KEPT, TIMED, UPDATE_OPTION, WRITTEN, failures_root, goldens_root, shown
 
 DEFAULT_GOLDEN_SIZE = (256, 256)
 
@@ -190,9 +199,10 @@ class GoldenRenders:
         are the preview's (:class:`~extrutool.render.options.RenderOptions`: ``size``,
         ``technique``, ``debug``, ``shadows``, ``light``...). A relative ``asset`` path is
         opened from the working directory, as Python opens files."""
-        from extrutool.render.context import RenderEnvironmentError, renderer_name
+        from extrutool.render.context import RenderEnvironmentError, render_counters, renderer_name
 
         node = self._request.node
+        started = time.perf_counter()
         problem = cannot_compare = None
         try:
             node.user_properties.append((CHECKED, [str(self.golden_path(v, name)) for v in _view_names(cameras)]))
@@ -207,6 +217,7 @@ class GoldenRenders:
                     problem = self._write_goldens(views, allowed, min_coverage)
                 else:
                     problem = self._compare(views, tolerance, allowed, name, min_coverage)
+                node.user_properties.append((TIMED, _timing(started, render_counters().as_dict())))
         except RenderEnvironmentError as error:
             cannot_compare = str(error)
         except ExtrutoolError as error:  # a bad asset, camera name or golden file: one clear line
@@ -319,6 +330,21 @@ class GoldenRenders:
         module, *rest = self._request.node.nodeid.split("::")
         path = self._shown(Path(self._config.rootpath) / module)
         return f"python -m pytest {shlex.quote('::'.join([path, *rest]))} {UPDATE_OPTION}"
+
+
+def _timing(started: float, counters: dict[str, int]) -> dict[str, Any]:
+    """What one check tells the summary: its time, and its process's render counters so far
+    (the process by id: xdist's workers report to one controller) and which of its checks it
+    was (the first pays the start-up)."""
+    return {
+        "ms": (time.perf_counter() - started) * 1000.0,
+        "process": os.getpid(),
+        "order": next(_check_numbers),
+        "counters": counters,
+    }
+
+
+_check_numbers = itertools.count(1)  # this process's checks, in the order they rendered
 
 
 def _passes(golden: Golden, render: np.ndarray, allowed: Tolerance, min_coverage: float) -> bool:
