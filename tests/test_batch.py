@@ -285,6 +285,8 @@ def test_failing_jobs_are_reported_while_the_others_finish(tmp_path, capfd, gl):
         assert f"extrutool: error: {job['label']}: " in err
     assert not (out / "broken.glb").exists() and not (out / "quad00-missing.glb").exists()
     assert "5 failed" in err.splitlines()[-1] and "3 ok" in err.splitlines()[-1]
+    # Not a terminal: no progress bar, only the failures and the summary.
+    assert all(line.startswith(("extrutool: error: ", "batch: ")) for line in err.splitlines()), err
     assert "Traceback" not in err
 
 
@@ -299,7 +301,7 @@ def _snapshot(folder: Path) -> dict[Path, tuple[int, int]]:
     return {p: (p.stat().st_ino, p.stat().st_mtime_ns) for p in outputs}
 
 
-def test_resume_skips_by_content_not_time_stamps(project, tmp_path, gl):
+def test_resume_skips_by_content_not_time_stamps(project, tmp_path, capfd, gl):
     out = tmp_path / "out"
     first = run(project, out, workers=2)
     assert first.totals["ok"] == 3 and first.totals["bakes"] == 1 and first.totals["bakes_cached"] == 0
@@ -319,10 +321,13 @@ def test_resume_skips_by_content_not_time_stamps(project, tmp_path, gl):
         assert after[out / name] == before[out / name], name
     assert after[out / "quad02.png"] != before[out / "quad02.png"]
     assert (out / "quad02.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    # A changed option is a changed job.
+    # A changed option is a changed job; and the progress bar, asked for, shows the rate and the time left.
     project.write_text(project.read_text().replace("tiles = [2, 2]", "tiles = [3, 3]"))
-    third = run(project, out, workers=2, resume=True)
+    capfd.readouterr()
+    third = run(project, out, workers=2, resume=True, progress=True)
     assert {j.status for j in third.jobs} == {"ok"}
+    bar = capfd.readouterr().err
+    assert re.search(r"4/4 \[\d+:\d\d<\d+:\d\d, +[\d.]+(s/job|job/s)\]", bar), bar
     # Without --resume every job runs.
     assert {j.status for j in run(project, out, workers=1).jobs} == {"ok"}
 
@@ -334,6 +339,7 @@ def test_the_bake_cache_is_content_addressed(tmp_path, gl):
         plan="""
         [defaults]
         depth = 0.05
+        preview = { size = "32x32" }
         [[job]]
         input = "meshes/*.obj"
         shape = "disc.png"
@@ -350,6 +356,13 @@ def test_the_bake_cache_is_content_addressed(tmp_path, gl):
     assert len(maps) == 2
     again = run(plan, tmp_path / "out", workers=1)
     assert again.totals["bakes_cached"] == 2 and sorted((tmp_path / "out/.extrutool-cache/maps").iterdir()) == maps
+    # One warm worker ran every job: one GL context, and a job whose material another job of
+    # the same map had drawn compiled nothing.
+    assert len({job.worker for job in again.jobs}) == 1
+    assert [job.renderer["contexts_created"] for job in again.jobs] == [1] * 4
+    compiled = [job.renderer["programs_compiled"] for job in again.jobs]
+    assert compiled[0] >= 1 and compiled[1] == compiled[0] and compiled[3] == compiled[2], compiled
+    assert [job.renderer["frames_rendered"] for job in again.jobs] == [1, 2, 3, 4]
     _shape(plan.parent / "disc.png", size=40)  # a new shape under the old name is a new bake
     third = run(plan, tmp_path / "out", workers=1)
     assert third.totals["bakes_cached"] == 0 and len(list((tmp_path / "out/.extrutool-cache/maps").iterdir())) == 4

@@ -65,6 +65,9 @@ class JobResult:
     inputs: dict[str, str] = field(default_factory=dict)  # file -> SHA-256, what the job read
     worker: str = ""
     rss_mib: float = 0.0  # the worker's resident memory after the job
+    # The worker's renderer so far (extrutool.render.context.render_counters): a warm worker
+    # shows one GL context, and programs compiled only for feature keys it had not met.
+    renderer: dict[str, int] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -217,6 +220,8 @@ def run_job(job: Job, out: str, resume: bool = False, map_path: str | None = Non
         result.error, result.exit_status = _failure(error)
     timings["total"] = time.perf_counter() - started
     result.rss_mib = round(resident_mib(), 1)
+    if "extrutool.render.context" in sys.modules:  # a worker that never rendered has nothing to count
+        result.renderer = asdict(sys.modules["extrutool.render.context"].render_counters())
     return result
 
 
