@@ -478,6 +478,40 @@ def test_a_worker_that_dies_fails_only_its_own_job(tmp_path, capfd, gl):
     assert sorted(p.name for p in (tmp_path / "out").glob("*.glb")) == [f"quad0{n}.glb" for n in (0, 1, 3, 4)]
 
 
+def test_workers_that_die_at_start_fail_the_batch_at_once(tmp_path):
+    """Workers that die before any job (an install they cannot import, a script without a main
+    guard) fail every job with the reason after a bounded number of starts, not one start per job."""
+    plan = _project(tmp_path / "p", meshes=30, plan='[[job]]\ninput = "meshes/*.obj"\nmap = "map.png"\ndepth = 0.05\n')
+    from extrutool.baking.bake import bake
+    from extrutool.baking.extrusion_map import save_map
+
+    save_map(bake(plan.parent / "disc.png"), plan.parent / "map.png")
+    site = tmp_path / "site"
+    site.mkdir()
+    starts = tmp_path / "starts.log"
+    (site / "sitecustomize.py").write_text(
+        textwrap.dedent(
+            f"""
+            import os, sys
+            if "--multiprocessing-fork" in sys.argv:  # a spawned worker
+                with open({str(starts)!r}, "a") as log:
+                    log.write("start\\n")
+                os._exit(1)
+            """
+        )
+    )
+    env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{REPO}"}
+    command = ["batch", str(plan), "-o", str(tmp_path / "out"), "--workers", "2", "--report", str(tmp_path / "r.json")]
+    result = subprocess.run(
+        [sys.executable, "-m", "extrutool", *command], capture_output=True, text=True, env=env, timeout=240, check=False
+    )
+    assert result.returncode == 1, result.stderr
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["totals"]["failed"] == 30
+    assert all("die before finishing any job" in job["error"] for job in report["jobs"])
+    assert len(starts.read_text().splitlines()) <= 8, "one worker start per job, or near it"
+
+
 def test_two_batches_cannot_write_one_folder(project, tmp_path, capfd):
     import fcntl
 

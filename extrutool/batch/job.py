@@ -65,6 +65,7 @@ class JobResult:
     inputs: dict[str, str] = field(default_factory=dict)  # file -> SHA-256, what the job read
     worker: str = ""
     rss_mib: float = 0.0  # the worker's resident memory after the job
+    validator_rss_mib: float = 0.0  # its Khronos validator's (node, a child process), when it validates
     # The worker's renderer so far (extrutool.render.context.render_counters): a warm worker
     # shows one GL context, and programs compiled only for feature keys it had not met.
     renderer: dict[str, int] = field(default_factory=dict)
@@ -134,15 +135,23 @@ def worker_name() -> str:
     return f"{os.uname().nodename}:{os.getpid()}"
 
 
-def resident_mib() -> float:
-    """This process's resident memory now (Linux), or its peak where /proc is absent."""
+def resident_mib(pid: int | str = "self") -> float:
+    """A process's resident memory now (Linux); for this process where /proc is absent, its peak."""
     try:
-        with open("/proc/self/statm") as handle:
+        with open(f"/proc/{pid}/statm") as handle:
             return int(handle.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
     except (OSError, ValueError, IndexError):
+        if pid != "self":
+            return 0.0
         import resource
 
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _validator_mib() -> float:
+    validate = sys.modules.get("extrutool.gltf.validate")  # not imported: the worker never validated
+    pid = validate.shared_validator_pid() if validate is not None else None
+    return round(resident_mib(pid), 1) if pid else 0.0
 
 
 def bake_map(spec: BakeSpec, out: str) -> BakeResult:
@@ -220,6 +229,7 @@ def run_job(job: Job, out: str, resume: bool = False, map_path: str | None = Non
         result.error, result.exit_status = _failure(error)
     timings["total"] = time.perf_counter() - started
     result.rss_mib = round(resident_mib(), 1)
+    result.validator_rss_mib = _validator_mib()
     if "extrutool.render.context" in sys.modules:  # a worker that never rendered has nothing to count
         result.renderer = asdict(sys.modules["extrutool.render.context"].render_counters())
     return result

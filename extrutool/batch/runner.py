@@ -159,8 +159,19 @@ class _Runner:
         self.in_flight: dict[Any, Any] = {}  # future -> the bake spec or (job number, map path)
         self.finished: set[int] = set()  # indices into plan.jobs
         self.killed = False
+        self.answers = 0  # results workers sent back (bakes and jobs)
+        self.losses = 0  # futures whose worker died
 
     def run(self) -> None:
+        try:
+            self.run_all()
+        except _WorkersDie as dying:
+            self.in_flight.clear()
+            for index, job in enumerate(self.plan.jobs):
+                if index not in self.finished:
+                    self.done(index, self.failed(job, str(dying), 3))
+
+    def run_all(self) -> None:
         maps = self.bake()
         runnable: list[tuple[int, str | None]] = []
         for index, job in enumerate(self.plan.jobs):
@@ -190,14 +201,22 @@ class _Runner:
             else:
                 waiting[self.engine.submit_bake(spec, str(self.out))] = spec
         self.in_flight = dict(waiting)
+        tries = dict.fromkeys((spec.key for spec in waiting.values()), 1)
         while self.in_flight:
             for future in self.engine.wait(self.in_flight):
                 spec = self.in_flight.pop(future)
                 try:
                     baked = self.engine.outcome(future)
                 except WorkerLost as lost:
-                    self.engine.restart()
-                    baked = BakeResult(spec.key, str(spec.shape), "", cached=False, error=str(lost), exit_status=3)
+                    self.lost()
+                    if tries[spec.key] <= _LOST_WORKER_TRIES:  # as a job is: once more
+                        tries[spec.key] += 1
+                        self.in_flight[self.engine.submit_bake(spec, str(self.out))] = spec
+                        continue
+                    error = f"{lost}; tried {tries[spec.key]} times"
+                    baked = BakeResult(spec.key, str(spec.shape), "", cached=False, error=error, exit_status=3)
+                else:
+                    self.answers += 1
                 results[spec.key] = baked
                 self.advance()
         self.report.bakes = [results[spec.key] for spec in self.plan.bakes]
@@ -218,11 +237,24 @@ class _Runner:
                 try:
                     result = self.engine.outcome(future)
                 except WorkerLost as why:
-                    self.engine.restart()
+                    self.lost()
                     lost[item] = str(why)
                     continue
+                self.answers += 1
                 self.done(item[0], result)
         return lost
+
+    def lost(self) -> None:
+        """A worker died: start another, unless workers die before ever answering (an install
+        they cannot import, a script that starts batches without ``if __name__ == "__main__"``),
+        when retrying each job on a fresh worker would only take minutes to say the same."""
+        self.losses += 1
+        if self.answers == 0 and self.losses > 2 * self.engine.workers + 1:
+            raise _WorkersDie(
+                "worker processes die before finishing any job (their own messages are above; a script that "
+                'runs a batch needs if __name__ == "__main__", as spawned workers import it)'
+            )
+        self.engine.restart()
 
     def done(self, index: int, result: JobResult) -> None:
         self.report.jobs.append(result)
@@ -258,6 +290,10 @@ class _Runner:
         else:
             self.engine.close(kill=self.killed)
         self.engine = None
+
+
+class _WorkersDie(Exception):
+    """Every worker started so far died without sending back one result."""
 
 
 def sweep_staged(folder: Path) -> list[Path]:

@@ -388,28 +388,13 @@ def _importtime(argv: Sequence[str], env: Mapping[str, str]) -> str:
     return done.stderr
 
 
-def _machine() -> dict[str, object]:
-    node = shutil.which("node")
-    if node is not None:
-        node = subprocess.run([node, "--version"], capture_output=True, text=True, check=False).stdout.strip()
-    load = " ".join(f"{value:.2f}" for value in os.getloadavg()) if hasattr(os, "getloadavg") else "?"
-    return {
-        "processor": platform.processor() or platform.machine(),
-        "cores": os.cpu_count(),
-        "load": load,
-        "python": platform.python_version(),
-        "node": node or None,
-        "platform": platform.platform(),
-    }
-
-
 def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: Callable[[str], None] = print) -> Path:
     """Time the start-up commands and write ``bench-startup.md`` and ``bench-startup.json`` into ``out_dir``."""
     started = time.perf_counter()
     folder = Path(out_dir)
     folder.mkdir(parents=True, exist_ok=True)
     rounds = QUICK_ROUNDS if quick else ROUNDS
-    machine = _machine()
+    machine = machine_facts()
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-") as scratch:
         asset = _small_asset(Path(scratch))
         commands = _commands(asset)
@@ -471,3 +456,19 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
 
 if __name__ == "__main__":
     run(sys.argv[1] if len(sys.argv) > 1 else "docs", quick="--quick" in sys.argv)
+
+
+def machine_facts() -> dict[str, object]:
+    """The machine a report was measured on: processor, cores, load, Python, node."""
+    node = shutil.which("node")
+    if node is not None:
+        node = subprocess.run([node, "--version"], capture_output=True, text=True, check=False).stdout.strip()
+    load = " ".join(f"{value:.2f}" for value in os.getloadavg()) if hasattr(os, "getloadavg") else "?"
+    return {
+        "processor": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "load": load,
+        "python": platform.python_version(),
+        "node": node or None,
+        "platform": platform.platform(),
+    }

@@ -8,6 +8,7 @@ import sys
 #: Suite name -> its module in extrutool.bench (each has ``run(folder, quick=, log=)``).
 SUITES = {
     "bake": "bake_bench",
+    "batch": "batch_bench",
     "effects": "effects_bench",
     "goldens": "goldens_bench",
     "render": "render_bench",
@@ -20,7 +21,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "suite",
         choices=tuple(SUITES),
-        help="bake: distance methods, stages, accuracy (the paper's Table 1); "
+        help="bake: distance methods, stages, accuracy (the paper's Table 1); batch: `extrutool batch` on warm "
+        "workers against separate commands, over 1 and 2 workers and a Dask LocalCluster, and its memory; "
         "effects: the renderer's frame time with each effect on; goldens: which image metric tells a "
         "regression from rasteriser noise; render: every technique's accuracy against "
         "time (the paper's Table 2); startup: how long `extrutool --help` and `extrutool validate` take to start; "

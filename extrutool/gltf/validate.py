@@ -478,6 +478,13 @@ def shared_validator() -> WarmValidator:
         return _shared
 
 
+def shared_validator_pid() -> int | None:
+    """The node process id of this process's shared validator, None when it has none running
+    (a batch reports node's memory beside its worker's)."""
+    with _shared_lock:
+        return _shared.pid if _shared is not None else None
+
+
 def _close_shared() -> None:
     if _shared is not None and _shared._owner == os.getpid():
         _shared.close()
