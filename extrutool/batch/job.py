@@ -66,6 +66,7 @@ class JobResult:
     worker: str = ""
     rss_mib: float = 0.0  # the worker's resident memory after the job
     validator_rss_mib: float = 0.0  # its Khronos validator's (node, a child process), when it validates
+    validation: dict[str, Any] = field(default_factory=dict)  # the validator's counts, when the job validates
     # The worker's renderer so far (extrutool.render.context.render_counters): a warm worker
     # shows one GL context, and programs compiled only for feature keys it had not met.
     renderer: dict[str, int] = field(default_factory=dict)
@@ -269,7 +270,7 @@ def _run(job: Job, folder: Path, resume: bool, map_path: Path | None, result: Jo
         problem = None
         if job.validate:
             clock = time.perf_counter()
-            problem = _validation_problem(staged["glb"], targets["glb"])
+            problem = _validation_problem(staged["glb"], targets["glb"], job.validate, result)
             timings["validate"] = time.perf_counter() - clock
         digests = {kind: file_digest(path) for kind, path in staged.items()}
         if problem is None:
@@ -328,12 +329,22 @@ def _stage_preview(job: Job, glb: Path, target: Path) -> Path:
     return staged
 
 
-def _validation_problem(staged: Path, target: Path) -> str | None:
-    """What the Khronos validator or extrutool's schema check found wrong, in one line, or None."""
+def _validation_problem(staged: Path, target: Path, mode: bool | str, result: JobResult) -> str | None:
+    """What the Khronos validator or extrutool's schema check found wrong, in one line, or None.
+    ``mode`` "errors" lets warnings pass: many real assets bring warnings of their own (a normal
+    map without tangents, a skinned mesh below the root) that no apply can take away."""
     from extrutool.gltf.validate import shared_validator, validate
 
     report = validate(staged, validator=shared_validator())
-    if report.ok:
+    result.validation = {
+        "errors": report.errors,
+        "warnings": report.warnings,
+        "infos": report.infos,
+        "hints": report.hints,
+        "schema_problem": report.schema_problem,
+    }
+    allowed = report.errors == 0 and report.schema_problem is None and (mode == "errors" or report.warnings == 0)
+    if allowed:
         return None
     first = next((m for m in report.messages if m.get("severity", 3) <= 1), None)
     detail = f"; first: {first['code']} at {first.get('pointer', '?')}" if first else ""

@@ -169,6 +169,16 @@ def _text(value: Any) -> str:
     return value
 
 
+#: What ``validate`` may be: the strictness a job's outputs are validated with.
+VALIDATE_MODES = (True, False, "errors")
+
+
+def _validate_mode(value: Any) -> bool | str:
+    if value not in VALIDATE_MODES or (not isinstance(value, bool) and value != "errors"):
+        raise _Bad(f'must be true, false or "errors", got {_shown(value)}')
+    return value
+
+
 def _paths(value: Any) -> tuple[str, ...]:
     items = value if isinstance(value, list) else [value]
     if not items or not all(isinstance(item, str) and item for item in items):
@@ -261,7 +271,10 @@ JOB_FIELDS: dict[str, PlanField] = {
     "output": PlanField(_text, 'output path in OUTDIR without suffix, "{stem}" the input\'s name (default "{stem}")'),
     "bake": PlanField(lambda v: v, "bake options for shape (a table)"),
     "preview": PlanField(lambda v: v, "true, or preview options (a table)"),
-    "validate": PlanField(_boolean, "run the Khronos glTF-Validator on each output"),
+    "validate": PlanField(
+        _validate_mode,
+        'validate each output: true (no errors and no warnings, as extrutool validate) or "errors" (warnings allowed)',
+    ),
     **APPLY_FIELDS,
     **LIMIT_FIELDS,
 }
@@ -292,7 +305,7 @@ class Job:
     bake: BakeSpec | None
     apply: tuple[tuple[str, Any], ...]  # apply() keyword arguments, sorted
     preview: tuple[tuple[str, Any], ...] | None  # RenderOptions fields, or None for no preview
-    validate: bool
+    validate: bool | str  # False, True (no errors, no warnings) or "errors" (no errors)
     limits: tuple[tuple[str, int], ...]  # Limits fields in effect while the job runs
 
     @property
