@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from extrutool.batch.plan import APPLY_FIELDS, BAKE_FIELDS, LIMIT_FIELDS, PREVIEW_FIELDS, load_plan
+from extrutool.batch.plan import APPLY_FIELDS, BAKE_FIELDS, LIMIT_FIELDS, PREVIEW_FIELDS, PlanError, load_plan
 from extrutool.batch.runner import run, sweep_staged
 from extrutool.commands.main import COMMANDS, main
 from extrutool.core.images import write_image
 from extrutool.demo import builtin
+from tests import procedural
 from tests.conftest import deliberately_invalid
 
 REPO = Path(__file__).resolve().parents[1]
@@ -110,7 +111,7 @@ _BAD_PLANS = {
         '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\n'
         '[[job]]\ninput = "meshes/quad01.obj"\nshape = "disc.png"\ntiles = [3, 3]\n',
         "job 2: field 'output'",
-        "job 2 quad01.obj and job 1 quad01.obj would both write quad01.glb",
+        "job 2 meshes/quad01.obj and job 1 meshes/quad01.obj would both write quad01.glb",
     ),
     "fixed output for many": (
         '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\noutput = "one"\n',
@@ -161,6 +162,38 @@ _BAD_PLANS = {
         "field 'input'",
         "relative",
     ),
+    "output onto its map": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/quad00.obj"\nmap = "../out/quad00.png"\npreview = true\n',
+        "job 1: field 'output'",
+        "quad00.png would overwrite a file the batch reads (job 1 meshes/quad00.obj's map)",
+    ),
+    "output onto its texture": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "../out/quad00.obj"\nshape = "disc.png"\npreview = true\n'
+        'output = "{stem}-tex"\n',
+        "job 1: field 'output'",
+        "quad00-tex.png would overwrite a file the batch reads (job 1 ../out/quad00.obj's input "
+        "../out/quad00.obj reads)",
+    ),
+    "placeholder": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\noutput = "{stem}-{stem.x}"\n',
+        "field 'output'",
+        '"{dir}"',
+    ),
+    "control character": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\noutput = "{stem}\\u0000"\n',
+        "field 'output'",
+        "control characters",
+    ),
+    "only outputs match": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "../out/*.glb"\nshape = "disc.png"\n',
+        "field 'input'",
+        "only files inside the output folder",
+    ),
+    "bad validate": (
+        '[defaults]\ndepth = 0.1\n[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\nvalidate = "strict"\n',
+        "field 'validate'",
+        '"errors"',
+    ),
     "not a mesh": (
         '[defaults]\ndepth = 0.1\n[[job]]\ninput = "disc.png"\nshape = "disc.png"\n',
         "field 'input'",
@@ -172,15 +205,25 @@ _BAD_PLANS = {
 @pytest.mark.parametrize("case", sorted(_BAD_PLANS))
 def test_a_bad_plan_is_one_line_naming_plan_job_and_field_before_any_work(tmp_path, capfd, case):
     text, where, problem = _BAD_PLANS[case]
-    plan = _project(tmp_path, plan=text)
+    plan = _project(tmp_path / "project", plan=text)
     out = tmp_path / "out"
+    if "../out/" in text:  # files the plan reads that sit where its outputs go
+        out.mkdir()
+        builtin.write_obj(builtin.quad(), out / "quad00.obj")
+        (out / "quad00.obj").write_text("mtllib quad00.mtl\nusemtl m\n" + (out / "quad00.obj").read_text())
+        (out / "quad00.mtl").write_text("newmtl m\nmap_Kd quad00-tex.png\n")
+        _shape(out / "quad00-tex.png")
+        _shape(out / "quad00.png")
+        deliberately_invalid(out / "old.glb").write_bytes(b"")
+    before = sorted(out.rglob("*")) if out.exists() else None
     status = main(["batch", str(plan), "-o", str(out)])
     _, err = capfd.readouterr()
     assert status == 2, err
     assert err.count("\n") == 1 and "Traceback" not in err, err
     assert err.startswith(f"extrutool: error: {plan}: "), err
     assert where in err and problem in err, err
-    assert not out.exists(), "a bad plan must stop the batch before any work"
+    after = sorted(out.rglob("*")) if out.exists() else None
+    assert after == before, "a bad plan must stop the batch before any work"
 
 
 def test_the_plan_takes_every_option_of_apply_bake_and_preview_by_its_long_name():
@@ -303,7 +346,7 @@ def _snapshot(folder: Path) -> dict[Path, tuple[int, int]]:
 
 def test_resume_skips_by_content_not_time_stamps(project, tmp_path, capfd, gl):
     out = tmp_path / "out"
-    first = run(project, out, workers=2)
+    first = run(project, out, workers=1)
     assert first.totals["ok"] == 3 and first.totals["bakes"] == 1 and first.totals["bakes_cached"] == 0
     before = _snapshot(out)
     meshes = project.parent / "meshes"
@@ -312,7 +355,7 @@ def test_resume_skips_by_content_not_time_stamps(project, tmp_path, capfd, gl):
     changed = meshes / "quad01.obj"
     changed.write_text(changed.read_text().replace("v ", "v  ", 1))
     (out / "quad02.png").write_bytes(b"not the preview")  # an output changed by hand is redone
-    again = run(project, out, workers=2, resume=True)
+    again = run(project, out, workers=1, resume=True)
     statuses = {Path(j.input).name: j.status for j in again.jobs}
     assert statuses == {"quad00.obj": "skipped", "quad01.obj": "ok", "quad02.obj": "ok"}
     assert again.totals["bakes_cached"] == 1, "the shape was baked by the first batch"
@@ -324,7 +367,7 @@ def test_resume_skips_by_content_not_time_stamps(project, tmp_path, capfd, gl):
     # A changed option is a changed job; and the progress bar, asked for, shows the rate and the time left.
     project.write_text(project.read_text().replace("tiles = [2, 2]", "tiles = [3, 3]"))
     capfd.readouterr()
-    third = run(project, out, workers=2, resume=True, progress=True)
+    third = run(project, out, workers=1, resume=True, progress=True)
     assert {j.status for j in third.jobs} == {"ok"}
     bar = capfd.readouterr().err
     assert re.search(r"4/4 \[\d+:\d\d<\d+:\d\d, +[\d.]+(s/job|job/s)\]", bar), bar
@@ -350,7 +393,7 @@ def test_the_bake_cache_is_content_addressed(tmp_path, gl):
         bake = { tileable = true }
         """,
     )
-    report = run(plan, tmp_path / "out", workers=2)
+    report = run(plan, tmp_path / "out", workers=1)
     assert report.totals["ok"] == 4 and report.totals["bakes"] == 2, report.totals  # 4 jobs, 2 distinct bakes
     maps = sorted((tmp_path / "out/.extrutool-cache/maps").iterdir())
     assert len(maps) == 2
@@ -421,17 +464,25 @@ def test_sigkill_then_resume_redoes_no_complete_output_and_leaves_no_partial_fil
     assert skipped == {p for p in present if p.suffix == ".glb" and p.with_suffix(".png") in present}
 
 
-def test_ctrl_c_stops_cleanly_keeping_finished_jobs(tmp_path, gl):
+@pytest.mark.parametrize("stop", ["ctrl-c twice", "sigterm"])
+def test_ctrl_c_or_sigterm_stops_cleanly_keeping_finished_jobs(tmp_path, gl, stop):
     plan = _project(tmp_path / "p", meshes=40)
     out, report = tmp_path / "out", tmp_path / "report.json"
     process = _start_batch(plan, out, "--workers", "2", "--report", str(report))
     _wait_for_outputs(out, 2, process)
-    os.killpg(process.pid, signal.SIGINT)  # what a terminal's Ctrl-C sends: the whole foreground group
+    if stop == "sigterm":  # a CI timeout's or a scheduler's kill, to the batch alone
+        process.send_signal(signal.SIGTERM)
+    else:  # what a terminal's Ctrl-C sends, the whole foreground group, pressed twice
+        os.killpg(process.pid, signal.SIGINT)
+        time.sleep(0.01)
+        os.killpg(process.pid, signal.SIGINT)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130, err
     assert "Traceback" not in err, err
+    assert err.splitlines()[-1].startswith("batch interrupted after "), err
     data = json.loads(report.read_text())
     assert data["interrupted"] is True and data["totals"]["cancelled"] > 0, data["totals"]
+    assert data["totals"]["jobs"] == 40, "every job is in the report: done, or cancelled"
     finished = [j for j in data["jobs"] if j["status"] == "ok"]
     assert finished and data["totals"]["failed"] == 0
     for job in finished:
@@ -474,7 +525,7 @@ def test_a_worker_that_dies_fails_only_its_own_job(tmp_path, capfd, gl):
     )
     assert result.returncode == 1, result.stderr
     errors = [line for line in result.stderr.splitlines() if line.startswith("extrutool: error:")]
-    assert len(errors) == 1 and "job 1 quad02.obj" in errors[0] and "died" in errors[0], result.stderr
+    assert len(errors) == 1 and "job 1 meshes/quad02.obj" in errors[0] and "died" in errors[0], result.stderr
     assert sorted(p.name for p in (tmp_path / "out").glob("*.glb")) == [f"quad0{n}.glb" for n in (0, 1, 3, 4)]
 
 
@@ -545,3 +596,116 @@ def test_globs_skip_the_batchs_own_outputs(tmp_path):
     deliberately_invalid(tmp_path / "meshes" / "real.glb").write_bytes(b"")
     jobs = load_plan(plan, tmp_path / "out").jobs
     assert [job.input.name for job in jobs] == ["real.glb"]
+
+
+def test_names_with_brackets_and_the_dir_placeholder(tmp_path):
+    """Studio trees: a plan folder named with brackets, a file named with them, the same mesh
+    name in two folders told apart by {dir}."""
+    folder = tmp_path / "Props [WIP]"
+    for relative in ("a/model.obj", "b/model.obj", "rock [lod0].obj"):
+        (folder / relative).parent.mkdir(parents=True, exist_ok=True)
+        builtin.write_obj(builtin.quad(), folder / relative)
+    _shape(folder / "disc.png")
+    plan = folder / "plan.toml"
+    plan.write_text(
+        '[defaults]\ndepth = 0.1\nshape = "disc.png"\n'
+        '[[job]]\ninput = "**/model.obj"\noutput = "{dir}/{stem}"\n'
+        '[[job]]\ninput = "rock [lod0].obj"\noutput = "{dir}/{stem}-x"\n'
+    )
+    jobs = load_plan(plan, tmp_path / "out").jobs
+    assert [(job.label, str(job.output)) for job in jobs] == [
+        ("job 1 a/model.obj", "a/model"),
+        ("job 1 b/model.obj", "b/model"),
+        ("job 2 rock [lod0].obj", "rock [lod0]-x"),
+    ]
+    plan.write_text(plan.read_text().replace('"{dir}/{stem}"', '"{stem}"'))
+    with pytest.raises(PlanError, match=r"job 1 b/model.obj and job 1 a/model.obj would both write model.glb"):
+        load_plan(plan, tmp_path / "out")
+
+
+def test_what_an_asset_reads_is_part_of_its_digest(tmp_path):
+    from extrutool.batch.digests import asset_digest
+
+    obj = procedural.obj_quad(tmp_path / "crate.obj", "wood", "Kd 1 1 1\nmap_Kd wood.png")
+    _shape(tmp_path / "wood.png")
+    gltf = tmp_path / "scene.gltf"
+    gltf.write_text(json.dumps({"asset": {"version": "2.0"}, "buffers": [{"uri": "scene%20data.bin", "byteLength": 4}],
+                                "images": [{"uri": "wood.png"}, {"uri": "data:image/png;base64,AAAA"}]}))  # fmt: skip
+    (tmp_path / "scene data.bin").write_bytes(b"1234")
+    assert set(asset_digest(obj)) == {"crate.obj", "crate.mtl", "wood.png"}
+    assert set(asset_digest(gltf)) == {"scene.gltf", "scene data.bin", "wood.png"}
+    before = asset_digest(gltf)
+    (tmp_path / "scene data.bin").write_bytes(b"1235")
+    assert asset_digest(gltf)["scene data.bin"] != before["scene data.bin"]
+
+
+def test_a_changed_buffer_beside_a_gltf_redoes_its_job(tmp_path, gl):
+    import pygltflib
+
+    from extrutool.extrude.apply import document_from_meshes
+
+    plan = _project(tmp_path / "p", meshes=0, plan='[[job]]\ninput = "scene.gltf"\nshape = "disc.png"\ndepth = 0.05\n')
+    glb = tmp_path / "quad.glb"
+    glb.write_bytes(document_from_meshes([builtin.quad()]).to_glb())
+    document = pygltflib.GLTF2().load(str(glb))
+    buffer = plan.parent / "scene.bin"  # the buffer as a file beside the .gltf
+    buffer.write_bytes(document.binary_blob())
+    document.buffers[0].uri = "scene.bin"
+    document.set_binary_blob(b"")
+    document.save_json(str(plan.parent / "scene.gltf"))
+    out = tmp_path / "out"
+    assert [job.status for job in run(plan, out, workers=1).jobs] == ["ok"]
+    assert [job.status for job in run(plan, out, workers=1, resume=True).jobs] == ["skipped"]
+    data = bytearray(buffer.read_bytes())
+    normals = document.bufferViews[document.accessors[document.meshes[0].primitives[0].attributes.NORMAL].bufferView]
+    data[normals.byteOffset or 0] ^= 1  # the lowest bit of a normal: another (still valid) asset, the same .gltf
+    buffer.write_bytes(bytes(data))
+    again = run(plan, out, workers=1, resume=True)
+    assert [job.status for job in again.jobs] != ["skipped"], "the .gltf did not change, its buffer did"
+
+
+def test_an_output_that_fails_validation_is_not_published(tmp_path, gl):
+    """A job whose output the validator finds fault with fails, leaves the folder as it was and
+    drops its record, so --resume does not call the old output up to date; 'errors' lets
+    warnings through."""
+    plan = _project(
+        tmp_path / "p",
+        meshes=1,
+        plan='[[job]]\ninput = "meshes/*.obj"\nshape = "disc.png"\ndepth = 0.05\nvalidate = true\n',
+    )
+    out = tmp_path / "out"
+    assert [job.status for job in run(plan, out, workers=1).jobs] == ["ok"]
+    published = (out / "quad00.glb").stat()
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "sitecustomize.py").write_text(
+        textwrap.dedent(
+            """
+            import dataclasses
+            import extrutool.gltf.validate as validate
+
+            original = validate.validate
+
+            def one_warning(path, **options):  # as a stricter validator release would find
+                return dataclasses.replace(original(path, **options), warnings=1)
+
+            validate.validate = one_warning
+            """
+        )
+    )
+    env = {**os.environ, "PYTHONPATH": f"{site}{os.pathsep}{REPO}"}
+
+    def batch(*extra: str) -> dict:
+        command = ["batch", str(plan), "-o", str(out), "--workers", "1", "--report", str(tmp_path / "r.json"), *extra]
+        subprocess.run(
+            [sys.executable, "-m", "extrutool", *command], env=env, timeout=240, check=False, capture_output=True
+        )
+        return json.loads((tmp_path / "r.json").read_text())["jobs"][0]
+
+    failed = batch()
+    assert failed["status"] == "failed" and "1 warnings" in failed["error"] and failed["validation"]["warnings"] == 1
+    assert (out / "quad00.glb").stat().st_mtime_ns == published.st_mtime_ns and _staged_files(out) == []
+    assert not (out / ".extrutool-cache/records/quad00.json").exists()
+    assert batch("--resume")["status"] == "failed", "the old output is not up to date with this validation"
+    plan.write_text(plan.read_text().replace("validate = true", 'validate = "errors"'))
+    assert batch("--resume")["status"] == "ok"

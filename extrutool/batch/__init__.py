@@ -8,6 +8,6 @@ a Dask cluster, resumable by content hash, with one report (``extrutool batch``;
 from __future__ import annotations
 
 from extrutool.batch.plan import Job, Plan, PlanError, load_plan
-from extrutool.batch.runner import BatchReport, run
+from extrutool.batch.runner import BatchInterrupted, BatchReport, run
 
-__all__ = ["BatchReport", "Job", "Plan", "PlanError", "load_plan", "run"]
+__all__ = ["BatchInterrupted", "BatchReport", "Job", "Plan", "PlanError", "load_plan", "run"]

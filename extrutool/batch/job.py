@@ -32,7 +32,7 @@ from typing import Any
 from extrutool._version import __version__
 from extrutool.batch.digests import asset_digest, file_digest
 from extrutool.batch.plan import CACHE_FOLDER, BakeSpec, Job
-from extrutool.core.errors import ExtrutoolError, InternalError
+from extrutool.core.errors import ExtrutoolError, InputError, InternalError
 from extrutool.core.fileio import readable_file, write_bytes_atomic
 from extrutool.core.limits import limits_in_effect
 
@@ -42,6 +42,10 @@ THREAD_VARIABLES = ("LP_NUM_THREADS", "NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "O
 #: Where the batch keeps its own files inside the output folder.
 MAPS_FOLDER = "maps"
 RECORDS_FOLDER = "records"
+
+# Read once: setting the umask to read it would change it for every thread of the process a moment.
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
 
 STATUS_OK = "ok"
 STATUS_SKIPPED = "skipped"
@@ -165,14 +169,23 @@ def bake_map(spec: BakeSpec, out: str) -> BakeResult:
             from extrutool.baking.bake import bake
             from extrutool.baking.extrusion_map import save_map
 
+            _check_shape(spec)
             target.parent.mkdir(parents=True, exist_ok=True)
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # a full shape's warning is the jobs' to give, not the cache's
-                save_map(bake(spec.shape, **dict(spec.options)), target, spec.bits)
+                baked = bake(spec.shape, **dict(spec.options))
+            _check_shape(spec)  # the cache is named by the bytes the plan read: baked from those, or not kept
+            save_map(baked, target, spec.bits)
         except BaseException as error:  # a bake's failure is its jobs' failure, reported
             result.error, result.exit_status = _failure(error)
     result.seconds = time.perf_counter() - started
     return result
+
+
+def _check_shape(spec: BakeSpec) -> None:
+    digest = file_digest(readable_file(spec.shape))
+    if digest != spec.shape_digest:
+        raise InputError("the shape changed while the batch ran (a bake is named by the bytes read first)", spec.shape)
 
 
 def job_key(job: Job, inputs: dict[str, str], map_digest: str) -> str:
@@ -272,10 +285,13 @@ def _run(job: Job, folder: Path, resume: bool, map_path: Path | None, result: Jo
             clock = time.perf_counter()
             problem = _validation_problem(staged["glb"], targets["glb"], job.validate, result)
             timings["validate"] = time.perf_counter() - clock
+        if problem is not None:  # not published: the outputs stay as they were, and nothing is up to date
+            with contextlib.suppress(FileNotFoundError):
+                record_file.unlink()
+            raise _ValidationFailed(problem)
         digests = {kind: file_digest(path) for kind, path in staged.items()}
-        if problem is None:
-            record_file.parent.mkdir(parents=True, exist_ok=True)
-            write_bytes_atomic(record_file, json.dumps({"key": key, "outputs": digests}, indent=1).encode())
+        record_file.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(record_file, json.dumps({"key": key, "outputs": digests}, indent=1).encode())
         for kind, path in staged.items():
             if resume and kind in recorded and _matching(targets[kind], digests[kind]):
                 continue  # complete already, from the run this resumes: left as it is
@@ -284,8 +300,6 @@ def _run(job: Job, folder: Path, resume: bool, map_path: Path | None, result: Jo
         for path in staged.values():
             with contextlib.suppress(FileNotFoundError):
                 path.unlink()
-    if problem is not None:
-        raise _ValidationFailed(problem)
     result.status = STATUS_OK
 
 
@@ -310,9 +324,7 @@ def _stage(target: Path, data: bytes) -> Path:
         handle.write(data)
         handle.flush()
         os.fsync(handle.fileno())
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(name, 0o666 & ~umask)
+        os.fchmod(handle.fileno(), 0o666 & ~_UMASK)  # mkstemp's 0600, as a plain open() would make it
     return Path(name)
 
 

@@ -268,7 +268,10 @@ JOB_FIELDS: dict[str, PlanField] = {
     "input": PlanField(_paths, "mesh file or glob (or a list), relative to the plan's folder"),
     "shape": PlanField(_text, "shape image to bake, relative to the plan's folder"),
     "map": PlanField(_text, "extrusion map to apply, relative to the plan's folder"),
-    "output": PlanField(_text, 'output path in OUTDIR without suffix, "{stem}" the input\'s name (default "{stem}")'),
+    "output": PlanField(
+        _text,
+        'output path in OUTDIR without suffix: "{stem}" is the input\'s name, "{dir}" its folder (default "{stem}")',
+    ),
     "bake": PlanField(lambda v: v, "bake options for shape (a table)"),
     "preview": PlanField(lambda v: v, "true, or preview options (a table)"),
     "validate": PlanField(
@@ -288,6 +291,7 @@ class BakeSpec:
     options: tuple[tuple[str, Any], ...]  # bake() keyword arguments, sorted
     bits: int
     key: str  # digest of the shape's bytes, the options and the extrutool version
+    shape_digest: str  # SHA-256 of the shape's bytes as the plan was read ("": unreadable then)
 
     @property
     def cache_name(self) -> str:
@@ -300,6 +304,7 @@ class Job:
 
     number: int  # the [[job]] table's position in the plan, from 1
     input: Path
+    shown: str  # the input as the plan's folder names it ("meshes/crate.obj"), for messages
     output: PurePosixPath  # relative to OUTDIR, without suffix
     map: Path | None  # a map file, or None when ``bake`` gives it
     bake: BakeSpec | None
@@ -310,7 +315,7 @@ class Job:
 
     @property
     def label(self) -> str:
-        return f"job {self.number} {self.input.name}"
+        return f"job {self.number} {self.shown}"
 
 
 @dataclass(frozen=True)
@@ -412,6 +417,12 @@ class _Reader:
     def merge(defaults: dict[str, Any], job: dict[str, Any]) -> dict[str, Any]:
         """The job's fields over the defaults'; the bake and preview tables merge key by key."""
         merged = {**defaults, **job}
+        if "map" in job and "bake" not in job:
+            merged.pop("bake", None)  # the defaults' bake options are for the jobs that bake
+        if "map" in job and "shape" not in job:
+            merged.pop("shape", None)
+        if "shape" in job and "map" not in job:
+            merged.pop("map", None)
         if isinstance(defaults.get("bake"), dict) and isinstance(job.get("bake"), dict):
             merged["bake"] = {**defaults["bake"], **job["bake"]}
         preview_default, preview_job = defaults.get("preview"), job.get("preview")
@@ -435,7 +446,7 @@ class _Reader:
             raise self.fail(f"{where}: field {unwrap_fields[0]!r}", "is an unwrap option: add unwrap = true")
         inputs = self.inputs(where, fields["input"])
         template = fields.get("output", DEFAULT_OUTPUT)
-        if len(inputs) > 1 and "{stem}" not in template:
+        if len(inputs) > 1 and "{stem}" not in template:  # ({dir} alone would give each folder one output)
             raise self.fail(f"{where}: field 'output'", f'matches {len(inputs)} meshes: it must contain "{{stem}}"')
         bake = self.bake_spec(where, fields) if "shape" in fields else None
         map_path = self.relative(where, "map", fields["map"]) if "map" in fields else None
@@ -452,6 +463,7 @@ class _Reader:
             Job(
                 number=number,
                 input=mesh,
+                shown=self.shown(mesh),
                 output=self.output(where, template, mesh),
                 map=map_path,
                 bake=bake,
@@ -468,14 +480,21 @@ class _Reader:
         for pattern in patterns:
             if os.path.isabs(pattern):
                 raise self.fail(f"{where}: field 'input'", f"{pattern!r} must be relative to the plan's folder")
-            if glob.has_magic(pattern):
-                matches = [Path(p) for p in sorted(glob.glob(str(self.folder / pattern), recursive=True))]
-                # Earlier outputs of this batch are never inputs to it.
-                meshes = [
-                    p for p in matches if p.suffix.lower() in MESH_SUFFIXES and p.is_file() and not _inside(p, self.out)
-                ]
+            # A name that is a file is that file, brackets and all ("rock [lod0].obj"); the
+            # pattern is matched inside the plan's folder, whose own name may hold brackets.
+            if glob.has_magic(pattern) and not (self.folder / pattern).is_file():
+                found_here = sorted(glob.glob(pattern, root_dir=self.folder, recursive=True))
+                matches = [self.folder / p for p in found_here if (self.folder / p).is_file()]
+                candidates = [p for p in matches if p.suffix.lower() in MESH_SUFFIXES]
+                meshes = [p for p in candidates if not _inside(p, self.out)]  # never this batch's own outputs
                 if not meshes:
-                    what = "no file" if not matches else f"no mesh file ({', '.join(MESH_SUFFIXES)})"
+                    what = (
+                        "no file"
+                        if not matches
+                        else f"no mesh file ({', '.join(MESH_SUFFIXES)})"
+                        if not candidates
+                        else "only files inside the output folder, which a batch never reads"
+                    )
                     raise self.fail(f"{where}: field 'input'", f"{pattern!r} matches {what}")
             else:  # a file that is missing now is that job's failure, reported while the others run
                 mesh = self.relative(where, "input", pattern)
@@ -502,11 +521,11 @@ class _Reader:
         from extrutool._version import __version__
 
         try:
-            digest = hashlib.sha256(shape.read_bytes())
-        except OSError:  # missing or unreadable: the bake fails and says so, for each job that needs it
-            digest = hashlib.sha256(f"unreadable {shape}".encode())
-        digest.update(json.dumps([__version__, arguments, bits]).encode())
-        return BakeSpec(shape, arguments, bits, digest.hexdigest()[:32])
+            shape_digest = hashlib.sha256(shape.read_bytes()).hexdigest()
+        except OSError:  # missing or unreadable: no bake, and each job that needs it fails saying so
+            shape_digest = ""
+        digest = hashlib.sha256(f"{shape_digest}{json.dumps([__version__, arguments, bits])}".encode())
+        return BakeSpec(shape, arguments, bits, digest.hexdigest()[:32], shape_digest)
 
     def preview_options(self, where: str, value: bool | dict[str, Any]) -> tuple[tuple[str, Any], ...] | None:
         if value is False:
@@ -520,11 +539,23 @@ class _Reader:
             raise self.fail(f"{where}: field 'preview'", error.message) from None
         return tuple(sorted(options.items()))
 
-    def output(self, where: str, template: str, mesh: Path) -> PurePosixPath:
+    def shown(self, mesh: Path) -> str:
         try:
-            name = template.format(stem=mesh.stem)
-        except (KeyError, IndexError, ValueError):
-            raise self.fail(f"{where}: field 'output'", f'{template!r}: the only placeholder is "{{stem}}"') from None
+            return mesh.relative_to(self.folder).as_posix()
+        except ValueError:
+            return mesh.as_posix()
+
+    def output(self, where: str, template: str, mesh: Path) -> PurePosixPath:
+        folder = PurePosixPath(self.shown(mesh)).parent.as_posix()
+        name = template.replace("{stem}", mesh.stem).replace("{dir}", "" if folder == "." else folder)
+        if any(c in name for c in "{}") or any(ord(c) < 32 for c in name):
+            raise self.fail(
+                f"{where}: field 'output'",
+                f'{template!r}: the placeholders are "{{stem}}" (the input\'s name) and "{{dir}}" (its folder in the '
+                "plan's), and control characters are not allowed",
+            )
+        if template.startswith("{dir}/") and folder == ".":
+            name = name.removeprefix("/")  # an input at the top of the plan's folder
         relative = PurePosixPath(name)
         if relative.is_absolute() or ".." in relative.parts or not relative.name or "\\" in name:
             raise self.fail(f"{where}: field 'output'", f"{name!r} must be a relative path inside the output folder")
@@ -533,7 +564,11 @@ class _Reader:
         return relative
 
     def check_clashes(self, jobs: list[Job]) -> None:
-        """Two jobs writing one file is an error (compared as a case-insensitive file system would)."""
+        """Two jobs writing one file, or an output onto a file the batch reads (an input, a file
+        an input references, a map, a shape), is an error. Names compare as a case-insensitive
+        file system would compare them."""
+        from extrutool.batch.digests import referenced_files
+
         seen: dict[str, Job] = {}
         for job in jobs:
             key = str(job.output).casefold()
@@ -542,10 +577,26 @@ class _Reader:
                 raise self.fail(
                     f"job {job.number}: field 'output'",
                     f"{job.label} and {other.label} would both write {job.output}.glb "
-                    '(set output, e.g. output = "{stem}-bricks")',
+                    '(set output, e.g. output = "{stem}-bricks", or "{dir}/{stem}" for folders)',
                 )
-            if (self.out / f"{job.output}.glb").resolve() == job.input.resolve():
-                raise self.fail(f"job {job.number}: field 'output'", f"{job.output}.glb would overwrite the input")
+        read: dict[str, str] = {}
+        for job in jobs:
+            for path, what in (
+                (job.input, "input"),
+                *((p, f"input {job.shown} reads") for p in referenced_files(job.input)),
+                (job.map, "map"),
+                (job.bake.shape if job.bake else None, "shape"),
+            ):
+                if path is not None:
+                    read.setdefault(_compared(path), f"{job.label}'s {what}")
+        for job in jobs:
+            for suffix in (".glb", ".png") if job.preview is not None else (".glb",):
+                target = self.out / f"{job.output}{suffix}"
+                if _compared(target) in read:
+                    raise self.fail(
+                        f"job {job.number}: field 'output'",
+                        f"{job.output}{suffix} would overwrite a file the batch reads ({read[_compared(target)]})",
+                    )
 
 
 _LIMITS_BY_NAME = {option.flag.removeprefix("--").replace("-", "_"): option for option in LIMIT_OPTIONS}
@@ -573,6 +624,10 @@ def _apply_arguments(fields: dict[str, Any]) -> tuple[tuple[str, Any], ...]:
             unwrap["time_limit_s"] = fields["time_limit"]
         arguments["unwrap"] = tuple(sorted(unwrap.items()))
     return tuple(sorted(arguments.items()))
+
+
+def _compared(path: Path) -> str:
+    return os.path.normcase(str(Path(os.path.abspath(path)).resolve())).casefold()
 
 
 def _inside(path: Path, folder: Path) -> bool:

@@ -117,7 +117,8 @@ def run(
     (same inputs, options and extrutool version, by content). ``report`` is a JSON file to write.
     ``progress`` shows a progress bar on stderr (default: when stderr is a terminal). Returns the
     report; raises :class:`~extrutool.batch.plan.PlanError` for a bad plan, before any work, and
-    KeyboardInterrupt after cleaning up when interrupted (the report written first).
+    :class:`BatchInterrupted` (a KeyboardInterrupt carrying the report) when interrupted, once the
+    workers are stopped and the report is written.
     """
     checked = plan if isinstance(plan, Plan) else load_plan(plan, out)  # every mistake, before any work
     folder = output_folder(out, "batch")
@@ -141,16 +142,45 @@ def run(
             runner.run()
         except KeyboardInterrupt:
             result.interrupted = True
-            runner.cancel_rest()
+            with _signals_ignored():  # a second Ctrl-C must not cut the clean-up short
+                runner.cancel_rest()
+                _finish(runner, result, folder, started, report)
+            raise BatchInterrupted(result) from None
+        except BaseException:
+            _finish(runner, result, folder, started, report)
             raise
-        finally:
-            runner.close()
-            sweep_staged(folder)
-            result.wall_s = time.perf_counter() - started
-            result.jobs.sort(key=lambda r: (r.job, r.input))
-            if report is not None:
-                result.write(report)
+        _finish(runner, result, folder, started, report)
     return result
+
+
+class BatchInterrupted(KeyboardInterrupt):
+    """Ctrl-C or SIGTERM stopped the batch; :attr:`report` says what was done (and written)."""
+
+    def __init__(self, report: BatchReport) -> None:
+        super().__init__("batch interrupted")
+        self.report = report
+
+
+def _finish(runner: _Runner, result: BatchReport, folder: Path, started: float, report: Any) -> None:
+    runner.close()
+    sweep_staged(folder)
+    result.wall_s = time.perf_counter() - started
+    result.jobs.sort(key=lambda r: (r.job, r.input))
+    if report is not None:
+        result.write(report)
+
+
+@contextlib.contextmanager
+def _signals_ignored() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {number: signal.signal(number, signal.SIG_IGN) for number in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
 
 
 class _Runner:
@@ -197,6 +227,7 @@ class _Runner:
             target = self.out / CACHE_FOLDER / "maps" / spec.cache_name
             if target.is_file():  # content-addressed: a map with this name is this bake's
                 results[spec.key] = BakeResult(spec.key, str(spec.shape), str(target), cached=True)
+                self.report.bakes.append(results[spec.key])
                 self.advance()
             else:
                 waiting[self.engine.submit_bake(spec, str(self.out))] = spec
@@ -218,6 +249,7 @@ class _Runner:
                 else:
                     self.answers += 1
                 results[spec.key] = baked
+                self.report.bakes.append(baked)  # so far: an interrupted batch reports what it baked
                 self.advance()
         self.report.bakes = [results[spec.key] for spec in self.plan.bakes]
         return results
@@ -239,6 +271,11 @@ class _Runner:
                 except WorkerLost as why:
                     self.lost()
                     lost[item] = str(why)
+                    continue
+                except Exception as error:  # the cluster's own failure to run it: that job's, not the batch's
+                    detail = str(error).strip().splitlines()[0] if str(error).strip() else ""
+                    message = f"the cluster could not run it: {type(error).__name__}: {detail}"
+                    self.done(item[0], self.failed(self.plan.jobs[item[0]], message, 3))
                     continue
                 self.answers += 1
                 self.done(item[0], result)
@@ -271,13 +308,13 @@ class _Runner:
         return result
 
     def cancel_rest(self) -> None:
-        """Interrupted: stop the workers; every job not finished is recorded as cancelled."""
-        self.killed = True
-        self.close()
+        """Interrupted: every job not finished is recorded as cancelled, then the workers stop."""
         for index, job in enumerate(self.plan.jobs):
             if index not in self.finished:
                 self.report.jobs.append(JobResult(job.label, job.number, str(job.input), STATUS_CANCELLED))
                 self.finished.add(index)
+        self.killed = True
+        self.close()
 
     def close(self) -> None:
         if self.bar is not None:
@@ -299,7 +336,11 @@ class _WorkersDie(Exception):
 def sweep_staged(folder: Path) -> list[Path]:
     """Remove temporary files that a killed batch (or worker) left in the output folder."""
     removed = []
-    for root, _, names in os.walk(folder):
+    for root, folders, names in os.walk(folder):
+        if Path(root) != folder:  # another batch's output folder inside this one is that batch's
+            folders[:] = [f for f in folders if not (Path(root) / f / CACHE_FOLDER).is_dir()]
+        else:
+            folders[:] = [f for f in folders if f == CACHE_FOLDER or not (folder / f / CACHE_FOLDER).is_dir()]
         for name in names:
             if _STAGED_NAME.match(name):
                 path = Path(root) / name
@@ -367,6 +408,10 @@ def _progress_bar(plan: Plan, wanted: bool | None) -> Any:
 def summary(report: BatchReport) -> str:
     """The one line ``extrutool batch`` ends with."""
     totals = report.totals
+    if report.interrupted:
+        return f"batch interrupted after {report.wall_s:.1f} s: " + ", ".join(
+            f"{totals[s]} {s}" for s in (STATUS_OK, STATUS_SKIPPED, STATUS_FAILED, STATUS_CANCELLED) if totals[s]
+        )
     parts = [f"{totals[s]} {s}" for s in (STATUS_OK, STATUS_SKIPPED, STATUS_FAILED, STATUS_CANCELLED) if totals[s]]
     rate = f", {totals['jobs_per_s']:.2f} jobs/s" if totals[STATUS_OK] else ""
     return f"batch: {totals['jobs']} jobs in {report.wall_s:.1f} s{rate}: {', '.join(parts) or 'none'}"

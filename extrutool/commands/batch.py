@@ -32,17 +32,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from extrutool.batch.runner import BatchInterrupted, summary
     from extrutool.batch.runner import run as run_batch
-    from extrutool.batch.runner import summary
 
-    report = run_batch(
-        args.plan,
-        args.output,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        resume=args.resume,
-        report=args.report,
-    )
+    try:
+        report = run_batch(
+            args.plan,
+            args.output,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            report=args.report,
+        )
+    except BatchInterrupted as interrupted:
+        report = interrupted.report  # what was done is said, as after a finished batch
     for failed in report.failed:
         print(f"extrutool: error: {failed.label}: {failed.error}", file=sys.stderr)
     for result in report.jobs:
