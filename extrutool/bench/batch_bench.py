@@ -350,11 +350,14 @@ def write_glb(mesh: Any, path: Path) -> Path:
     the inputs are not extrutool's own output."""
     import numpy as np
 
+    from extrutool.gltf.constants import ARRAY_BUFFER, COMPONENT_DTYPES, ELEMENT_ARRAY_BUFFER, FLOAT_COMPONENT
+
+    unsigned_short = next(code for code, dtype in COMPONENT_DTYPES.items() if dtype is np.uint16)
     arrays = [
-        (np.asarray(mesh.positions, np.float32), "VEC3", 5126, 34962),
-        (np.asarray(mesh.normals, np.float32), "VEC3", 5126, 34962),
-        (np.asarray(mesh.uvs, np.float32), "VEC2", 5126, 34962),
-        (np.asarray(mesh.indices, np.uint16).reshape(-1), "SCALAR", 5123, 34963),
+        (np.asarray(mesh.positions, np.float32), "VEC3", FLOAT_COMPONENT, ARRAY_BUFFER),
+        (np.asarray(mesh.normals, np.float32), "VEC3", FLOAT_COMPONENT, ARRAY_BUFFER),
+        (np.asarray(mesh.uvs, np.float32), "VEC2", FLOAT_COMPONENT, ARRAY_BUFFER),
+        (np.asarray(mesh.indices, np.uint16).reshape(-1), "SCALAR", unsigned_short, ELEMENT_ARRAY_BUFFER),
     ]
     blob, views, accessors = b"", [], []
     for index, (array, kind, component, target) in enumerate(arrays):
