@@ -49,7 +49,9 @@ def is_fallback_texture(
     if expected_digest is not None and digest is not None and digest() == expected_digest:
         return True
     legacy = {"base_color": FALLBACK_NAMES["mask"], "normal": FALLBACK_NAMES["normals"]}
-    return not extras and legacy.get(slot) == name
+    # Only the slots apply fills have a fallback name: an unnamed texture elsewhere (most assets
+    # name none) must not match the None a slot without one would look up.
+    return not extras and slot in legacy and legacy[slot] == name
 
 
 def shape_mask(extrusion_map: ExtrusionMap) -> np.ndarray:
