@@ -46,7 +46,8 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, uses: frozenset[str] = frozenset(jobs.WARM_PARTS)) -> None:
+        self.uses = uses  # what the workers warm before their first job (job.WARM_PARTS)
         self.workers = workers or default_workers()
         if self.workers < 1:
             raise UsageError(f"--workers must be at least 1, got {self.workers}")
@@ -59,7 +60,7 @@ class LocalEngine:
             max_workers=self.workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=jobs.start_worker,
-            initargs=(self.threads,),
+            initargs=(self.threads, self.uses),
         )
 
     def describe(self) -> dict[str, Any]:

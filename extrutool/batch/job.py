@@ -24,6 +24,7 @@ import threading
 import time
 import traceback
 import warnings
+from collections.abc import Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -109,31 +110,59 @@ def configure_process(threads: int | None) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def start_worker(threads: int | None) -> None:
-    """A local worker process's initialiser: configured, then warmed. It must not raise (a pool
-    whose initialiser fails takes no work at all): what fails here fails again in the first job,
-    which reports it."""
+#: What a worker can warm before its first job, each only when the plan's jobs use it: importing
+#: trimesh alone takes a second, and a plan of glTF inputs never needs it.
+WARM_PARTS = ("mesh files", "unwrap", "render", "validate")
+
+
+def start_worker(threads: int | None, uses: frozenset[str] = frozenset(WARM_PARTS)) -> None:
+    """A local worker process's initialiser: configured, then warmed for what the plan ``uses``.
+    It must not raise (a pool whose initialiser fails takes no work at all): what fails here fails
+    again in the first job, which reports it."""
     configure_process(threads)
     with contextlib.suppress(Exception):
-        warm_up()
+        warm_up(uses)
 
 
-def warm_up() -> None:
-    """Import what jobs use and open the GL context, so the first job pays no more than the rest.
-    A machine without OpenGL is warmed without it: its preview jobs fail with the reason.
-    (The Khronos validator's node process starts with the first job that validates.)"""
-    import trimesh  # noqa: F401  (OBJ, PLY and STL inputs)
+def parts_used(jobs: Iterable[Job]) -> frozenset[str]:
+    """The :data:`WARM_PARTS` that ``jobs`` use."""
+    used = set()
+    for job in jobs:
+        if job.input.suffix.lower() in (".obj", ".ply", ".stl"):
+            used.add("mesh files")
+        if any(name == "unwrap" for name, _ in job.apply):
+            used.add("unwrap")
+        if job.preview is not None:
+            used.add("render")
+        if job.validate:
+            used.add("validate")
+    return frozenset(used)
 
-    # charts: scipy.sparse, for unwrapped atlases; mesh_files: OBJ, PLY and STL import.
-    import extrutool.baking.charts
+
+def warm_up(uses: Iterable[str] = WARM_PARTS) -> None:
+    """Import what jobs use, open the GL context and start the validator, so the first job pays
+    no more than the rest. A machine without OpenGL is warmed without it: its preview jobs fail
+    with the reason."""
+    uses = set(uses)
     import extrutool.extrude.apply
-    import extrutool.gltf.mesh_files
-    import extrutool.gltf.scene  # noqa: F401
+    import extrutool.gltf.scene
 
-    with contextlib.suppress(ExtrutoolError):
-        from extrutool.render.context import get_context
+    if "mesh files" in uses:
+        import trimesh  # noqa: F401
 
-        get_context()
+        import extrutool.gltf.mesh_files
+    if "unwrap" in uses:
+        import extrutool.baking.charts  # noqa: F401  (scipy.sparse, for unwrapped atlases)
+    if "render" in uses:
+        with contextlib.suppress(ExtrutoolError):
+            from extrutool.render.context import get_context
+
+            get_context()
+    if "validate" in uses:
+        with contextlib.suppress(ExtrutoolError):
+            from extrutool.gltf.validate import shared_validator
+
+            shared_validator().start()
 
 
 def worker_name() -> str:

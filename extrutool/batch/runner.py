@@ -33,6 +33,7 @@ from extrutool.batch.job import (
     BakeResult,
     JobResult,
     output_paths,
+    parts_used,
 )
 from extrutool.batch.plan import CACHE_FOLDER, Job, Plan, load_plan
 from extrutool.core.errors import UsageError
@@ -129,7 +130,7 @@ def run(
     with _locked(folder), _interruptible():
         sweep_staged(folder)
         engine = DaskEngine(scheduler, checked.path.resolve().parent, folder.resolve()) if scheduler else None
-        engine = engine or LocalEngine(workers)
+        engine = engine or LocalEngine(workers, parts_used(checked.jobs))
         result = BatchReport(
             plan=str(checked.path),
             out=str(folder),
