@@ -79,6 +79,14 @@ class BatchRun:
     worker_processes: int
     load: float = 0.0  # the machine's 1-minute load average as the batch started
     start_s: float = 0.0  # a cluster's own start, before the batch (not in wall_s)
+    # CPU seconds of this process and the batch's processes (workers and their node validators,
+    # counted once reaped); 0 for a cluster, whose processes outlive the batch.
+    cpu_s: float = 0.0
+
+    @property
+    def cores_busy(self) -> float:
+        """Cores the batch kept busy on average (0 where its CPU time is not known)."""
+        return self.cpu_s / self.wall_s
 
     @property
     def jobs_per_s(self) -> float:
@@ -211,7 +219,7 @@ def _targets(s: Summary, one: BatchRun, two: BatchRun, memory: BatchRun, dask: B
             s.scaling,
             SCALING_TARGET,
             f"{s.scaling:.2f}x: {two.jobs_per_s:.2f} against {one.jobs_per_s:.2f} jobs/s over {one.jobs} assets, "
-            "each batch's whole wall time (its start-up included)",
+            "each batch's whole wall time (its start-up included)" + _cores_note(one, two),
         ),
         Target(
             f"{two.jobs} jobs through `batch` at least {COMMANDS_TARGET:g}x faster than as separate commands",
@@ -250,6 +258,45 @@ def _targets(s: Summary, one: BatchRun, two: BatchRun, memory: BatchRun, dask: B
     return targets
 
 
+def _spin(seconds: float) -> int:
+    """A plain CPU loop for about ``seconds``: how many rounds it made."""
+    rounds, end = 0, time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        sum(range(1000))
+        rounds += 1
+    return rounds
+
+
+def two_process_scaling(seconds: float) -> float:
+    """What the machine itself gives two processes: the rounds two copies of a plain CPU loop
+    make side by side, over the rounds one makes alone in the same time. Two independent cores
+    give 2; two vCPUs that share a physical core or its caches give less, and bound any batch."""
+    import multiprocessing
+
+    context = multiprocessing.get_context("spawn")
+    with context.Pool(2) as pool:
+        pool.map(_spin, [0.05, 0.05])  # started: the interpreters' start is not the loop's
+        before = pool.apply(_spin, (seconds,))
+        together = sum(pool.map(_spin, [seconds, seconds]))
+        after = pool.apply(_spin, (seconds,))
+    return together / max(before, after)  # alone at its best: a moment of other load does not flatter
+
+
+def _cores_note(one: BatchRun, two: BatchRun) -> str:
+    """What bounds the scaling: the cores one worker already keeps busy (its node validator
+    works beside it, llvmpipe draws on two threads), measured as CPU time over wall time."""
+    if not (one.cpu_s and two.cpu_s):
+        return ""
+    cores = os.cpu_count() or 1
+    per_job_one, per_job_two = one.cpu_s / one.jobs, two.cpu_s / two.jobs
+    return (
+        f"; 1 worker alone kept {one.cores_busy:.2f} cores busy and 2 workers {two.cores_busy:.2f} (CPU time over "
+        f"wall time, node's validation beside each worker included), so {cores} idle cores would allow "
+        f"{cores / one.cores_busy:.2f}x; but a job cost {per_job_one * 1e3:.0f} ms of CPU alone and "
+        f"{per_job_two * 1e3:.0f} ms with two at once ({per_job_two / per_job_one:.2f}x)"
+    )
+
+
 def report_markdown(
     summary: Summary,
     runs: Sequence[BatchRun],
@@ -270,7 +317,9 @@ def report_markdown(
         "Written by `extrutool bench batch" + (" --quick" if quick else "") + "`; rerun it to refresh. "
         f"Machine: {machine.get('processor')}, {machine.get('cores')} cores, load average {machine.get('load')} "
         f"at the start; Python {machine.get('python')}, node {machine.get('node') or '(none)'}, renderer "
-        f"{machine.get('renderer')}; total {seconds:.0f} s.",
+        f"{machine.get('renderer')}; total {seconds:.0f} s. Two copies of a plain CPU loop side by side made "
+        f"{machine.get('two_process_scaling', 0):.2f}x the rounds of one alone: what this machine's cores give two "
+        "processes before any batch runs.",
         "",
         f"Every job: a small procedural mesh (a quad or a box with UVs, a .glb) with a shared 64x64 extrusion map "
         f"applied, a 64x64 preview and the Khronos validator. Each batch is `extrutool.batch.run` from a cold start "
@@ -306,14 +355,15 @@ def report_markdown(
         "## Batches",
         "",
         "| batch | engine | workers | jobs | wall s | jobs/s | median apply / preview / validate / job total ms "
-        "| RSS first / last MiB | load at start |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| RSS first / last MiB | cores busy | load at start |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for run in runs:
         stages = " / ".join(f"{run.median(stage) * ms:.0f}" for stage in (*WORK_STAGES, "total"))
         lines.append(
             f"| {run.name} | {run.engine} | {run.workers} | {run.jobs} | {run.wall_s:.2f} | {run.jobs_per_s:.2f} "
-            f"| {stages} | {run.rss_mib[0]:.0f} / {run.rss_mib[-1]:.0f} | {run.load:.1f} |"
+            f"| {stages} | {run.rss_mib[0]:.0f} / {run.rss_mib[-1]:.0f} "
+            f"| {f'{run.cores_busy:.2f}' if run.cpu_s else '-'} | {run.load:.1f} |"
         )
     lines += [
         "",
@@ -436,7 +486,11 @@ def run_batch(name: str, plan: Path, out: Path, **engine: Any) -> tuple[BatchRun
     from extrutool.batch import run
 
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+    before = os.times()
     report = run(plan, out, progress=False, **engine)
+    after = os.times()
+    local = "scheduler" not in engine  # a cluster's processes are not reaped by the batch
+    cpu = sum(after[:4]) - sum(before[:4]) if local else 0.0
     bad = [result for result in report.jobs if result.status != "ok"]
     if bad or not report.jobs:
         detail = f"{bad[0].label}: {bad[0].error}" if bad else "no jobs"
@@ -452,6 +506,7 @@ def run_batch(name: str, plan: Path, out: Path, **engine: Any) -> tuple[BatchRun
         rss_mib=[result.rss_mib for result in report.jobs],
         worker_processes=len({result.worker for result in report.jobs}),
         load=load,
+        cpu_s=cpu,
     )
     return measured, report.jobs
 
@@ -510,6 +565,7 @@ def run(out_dir: str | os.PathLike[str] = "docs", *, quick: bool = False, log: C
     assets, sample, short_jobs, memory_jobs = QUICK_SIZES if quick else FULL_SIZES
     machine = machine_facts()
     machine["renderer"] = _renderer()
+    machine["two_process_scaling"] = round(two_process_scaling(0.3 if quick else 2.0), 3)
     with tempfile.TemporaryDirectory(prefix="extrutool-bench-batch-") as scratch:
         project = Path(scratch)
         plans = write_project(project, assets, short_jobs, memory_jobs)
