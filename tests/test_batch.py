@@ -709,3 +709,11 @@ def test_an_output_that_fails_validation_is_not_published(tmp_path, gl):
     assert batch("--resume")["status"] == "failed", "the old output is not up to date with this validation"
     plan.write_text(plan.read_text().replace("validate = true", 'validate = "errors"'))
     assert batch("--resume")["status"] == "ok"
+
+
+def test_workers_and_a_scheduler_are_one_line_before_any_work(project, tmp_path, capfd):
+    out = tmp_path / "out"
+    status = main(["batch", str(project), "-o", str(out), "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"])
+    err = capfd.readouterr().err
+    assert status == 2 and err.count("\n") == 1 and "--workers is for local workers" in err, err
+    assert not out.exists()

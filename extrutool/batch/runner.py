@@ -121,12 +121,12 @@ def run(
     :class:`BatchInterrupted` (a KeyboardInterrupt carrying the report) when interrupted, once the
     workers are stopped and the report is written.
     """
-    checked = plan if isinstance(plan, Plan) else load_plan(plan, out)  # every mistake, before any work
-    folder = output_folder(out, "batch")
-    if report is not None and Path(report).resolve().parent == (folder / CACHE_FOLDER).resolve():
-        raise UsageError("the report must not go inside the batch's own folder", report)
     if scheduler is not None and workers is not None:
         raise UsageError("--workers is for local workers: a Dask cluster has its own")
+    if report is not None and Path(report).resolve().parent == (Path(out) / CACHE_FOLDER).resolve():
+        raise UsageError("the report must not go inside the batch's own folder", report)
+    checked = plan if isinstance(plan, Plan) else load_plan(plan, out)  # every mistake, before any work
+    folder = output_folder(out, "batch")
     with _locked(folder), _interruptible():
         sweep_staged(folder)
         engine = DaskEngine(scheduler, checked.path.resolve().parent, folder.resolve()) if scheduler else None
