@@ -717,3 +717,28 @@ def test_workers_and_a_scheduler_are_one_line_before_any_work(project, tmp_path,
     err = capfd.readouterr().err
     assert status == 2 and err.count("\n") == 1 and "--workers is for local workers" in err, err
     assert not out.exists()
+
+
+def test_the_documented_plan_reads_as_documented(tmp_path):
+    """docs/batch.md's example plan is a valid plan: its jobs, outputs and merged defaults."""
+    text = (REPO / "docs" / "batch.md").read_text()
+    example = re.search(r"```toml\n(.*?)```", text, re.S).group(1)
+    (tmp_path / "plan.toml").write_text(example)
+    for relative in ("meshes/a.glb", "meshes/b.glb", "props/crate.obj", "props/barrel.obj"):
+        (tmp_path / relative).parent.mkdir(exist_ok=True)
+        deliberately_invalid(tmp_path / relative).write_bytes(b"")  # a plan reads no mesh
+    (tmp_path / "shapes").mkdir()
+    _shape(tmp_path / "shapes" / "bricks.png")
+    plan = load_plan(tmp_path / "plan.toml", tmp_path / "out")
+    assert [(job.label, str(job.output)) for job in plan.jobs] == [
+        ("job 1 meshes/a.glb", "a"),
+        ("job 1 meshes/b.glb", "b"),
+        ("job 2 props/crate.obj", "crate-rivets"),
+        ("job 2 props/barrel.obj", "barrel-rivets"),
+    ]
+    first, rivets = plan.jobs[0], plan.jobs[2]
+    assert dict(first.apply) == {"depth": 0.05, "tiles": (4.0, 4.0)} and first.validate is True
+    assert dict(first.preview or ()) == {"size": (512, 512)}, "preview = true takes the defaults' options"
+    assert first.bake is not None and dict(first.bake.options) == {"tileable": True} and len(plan.bakes) == 1
+    assert rivets.bake is None and rivets.preview == (("size", (512, 512)),)
+    assert dict(rivets.apply) == {"depth": 0.02, "materials": ("metal",), "unwrap": (("resolution", 512),)}
