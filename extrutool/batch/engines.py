@@ -7,9 +7,12 @@ stay warm between jobs, and hand back futures the runner waits on. The runner se
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
-from collections.abc import Collection, Iterable
+import signal
+import threading
+from collections.abc import Collection, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ProcessPoolExecutor
 from concurrent.futures import wait as wait_futures
 from concurrent.futures.process import BrokenProcessPool
@@ -73,11 +76,12 @@ class LocalEngine:
         return self._submit(jobs.run_job, job, out, resume, map_path)
 
     def _submit(self, function: Any, *args: Any) -> Future:
-        try:
-            return self._pool.submit(function, *args)
-        except BrokenProcessPool:
-            self.restart()
-            return self._pool.submit(function, *args)
+        with _interrupts_held():
+            try:
+                return self._pool.submit(function, *args)
+            except BrokenProcessPool:
+                self.restart()
+                return self._pool.submit(function, *args)
 
     def wait(self, futures: Collection[Future]) -> set[Future]:
         done, _ = wait_futures(futures, return_when=FIRST_COMPLETED)
@@ -103,6 +107,22 @@ class LocalEngine:
             for process in list(getattr(self._pool, "_processes", {}).values()):
                 process.kill()
         self._pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold SIGINT back while the pool may start a worker (it spawns them as work is submitted):
+    a child inherits the blocked signal, so a Ctrl-C to the terminal's process group cannot stop a
+    worker still importing, before it ignores SIGINT itself. The parent gets a Ctrl-C that came
+    meanwhile as soon as the block ends."""
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 class DaskEngine:

@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from extrutool._version import __version__
+from extrutool.batch.digests import file_digest
 from extrutool.batch.engines import DaskEngine, LocalEngine, WorkerLost
 from extrutool.batch.job import (
     STATUS_CANCELLED,
@@ -34,6 +35,7 @@ from extrutool.batch.job import (
     JobResult,
     output_paths,
     parts_used,
+    record_path,
 )
 from extrutool.batch.plan import CACHE_FOLDER, Job, Plan, load_plan
 from extrutool.core.errors import UsageError
@@ -191,6 +193,7 @@ class _Runner:
         self.finished: set[int] = set()  # indices into plan.jobs
         self.killed = False
         self.answers = 0  # results workers sent back (bakes and jobs)
+        self.started = time.time()
         self.losses = 0  # futures whose worker died
 
     def run(self) -> None:
@@ -309,13 +312,25 @@ class _Runner:
         return result
 
     def cancel_rest(self) -> None:
-        """Interrupted: every job not finished is recorded as cancelled, then the workers stop."""
+        """Interrupted: every job not finished is recorded as cancelled, then the workers stop.
+        A job that published its outputs as the workers were stopped, its result never received,
+        is reported as done: its record and outputs say so."""
+        cancelled = {}
         for index, job in enumerate(self.plan.jobs):
             if index not in self.finished:
-                self.report.jobs.append(JobResult(job.label, job.number, str(job.input), STATUS_CANCELLED))
+                result = JobResult(job.label, job.number, str(job.input), STATUS_CANCELLED)
+                self.report.jobs.append(result)
                 self.finished.add(index)
+                cancelled[index] = result
         self.killed = True
         self.close()
+        for index, result in cancelled.items():
+            if _published_since(self.plan.jobs[index], self.out, self.started):
+                result.status = STATUS_OK
+                result.outputs = {
+                    kind: str(path) for kind, path in output_paths(self.plan.jobs[index], self.out).items()
+                }
+                result.warnings.append("finished as the batch was interrupted: its timings were not received")
 
     def close(self) -> None:
         if self.bar is not None:
@@ -328,6 +343,21 @@ class _Runner:
         else:
             self.engine.close(kill=self.killed)
         self.engine = None
+
+
+def _published_since(job: Job, out: Path, started: float) -> bool:
+    """Whether ``job`` wrote its record since ``started`` and every output holds what it records."""
+    record_file = record_path(job, out)
+    try:
+        if record_file.stat().st_mtime < started:
+            return False
+        recorded = json.loads(record_file.read_text(encoding="utf-8")).get("outputs", {})
+    except (OSError, ValueError, AttributeError):
+        return False
+    targets = output_paths(job, out)
+    return set(recorded) == set(targets) and all(
+        path.is_file() and file_digest(path) == recorded[kind] for kind, path in targets.items()
+    )
 
 
 class _WorkersDie(Exception):
