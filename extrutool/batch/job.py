@@ -242,7 +242,7 @@ def record_path(job: Job, out: Path) -> Path:
     return out / CACHE_FOLDER / RECORDS_FOLDER / f"{job.output}.json"
 
 
-def _read_record(path: Path) -> dict[str, Any]:
+def read_record(path: Path) -> dict[str, Any]:
     try:
         record = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -250,7 +250,8 @@ def _read_record(path: Path) -> dict[str, Any]:
     return record if isinstance(record, dict) else {}
 
 
-def _matching(path: Path, digest: str | None) -> bool:
+def holds(path: Path, digest: str | None) -> bool:
+    """Whether the file at ``path`` exists with the content ``digest`` names."""
     return digest is not None and path.is_file() and file_digest(path) == digest
 
 
@@ -289,10 +290,10 @@ def _run(job: Job, folder: Path, resume: bool, map_path: Path | None, result: Jo
     targets = output_paths(job, folder)
     result.outputs = {kind: str(path) for kind, path in targets.items()}
     record_file = record_path(job, folder)
-    record = _read_record(record_file)
+    record = read_record(record_file)
     recorded = record.get("outputs", {}) if record.get("key") == key else {}
     timings["digests"] = time.perf_counter() - clock
-    if resume and recorded and all(_matching(path, recorded.get(kind)) for kind, path in targets.items()):
+    if resume and recorded and all(holds(path, recorded.get(kind)) for kind, path in targets.items()):
         result.status = STATUS_SKIPPED
         return
 
@@ -322,7 +323,7 @@ def _run(job: Job, folder: Path, resume: bool, map_path: Path | None, result: Jo
         record_file.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(record_file, json.dumps({"key": key, "outputs": digests}, indent=1).encode())
         for kind, path in staged.items():
-            if resume and kind in recorded and _matching(targets[kind], digests[kind]):
+            if resume and kind in recorded and holds(targets[kind], digests[kind]):
                 continue  # complete already, from the run this resumes: left as it is
             os.replace(path, targets[kind])
     finally:

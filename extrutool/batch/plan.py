@@ -259,8 +259,9 @@ APPLY_FIELDS: dict[str, PlanField] = {
 }
 
 #: The input limits (``--max-image-pixels`` ...) as job fields, by their long names.
+_LIMITS_BY_NAME = {option.flag.removeprefix("--").replace("-", "_"): option for option in LIMIT_OPTIONS}
 LIMIT_FIELDS: dict[str, PlanField] = {
-    option.flag.removeprefix("--").replace("-", "_"): PlanField(_integer(1), option.help) for option in LIMIT_OPTIONS
+    name: PlanField(_integer(1), option.help) for name, option in _LIMITS_BY_NAME.items()
 }
 
 #: Every field of a ``[[job]]`` table (and of ``[defaults]``).
@@ -597,9 +598,6 @@ class _Reader:
                         f"job {job.number}: field 'output'",
                         f"{job.output}{suffix} would overwrite a file the batch reads ({read[_compared(target)]})",
                     )
-
-
-_LIMITS_BY_NAME = {option.flag.removeprefix("--").replace("-", "_"): option for option in LIMIT_OPTIONS}
 
 
 def _apply_arguments(fields: dict[str, Any]) -> tuple[tuple[str, Any], ...]:

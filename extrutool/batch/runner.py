@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 from extrutool._version import __version__
-from extrutool.batch.digests import file_digest
 from extrutool.batch.engines import DaskEngine, LocalEngine, WorkerLost
 from extrutool.batch.job import (
     STATUS_CANCELLED,
@@ -33,8 +32,10 @@ from extrutool.batch.job import (
     STATUS_SKIPPED,
     BakeResult,
     JobResult,
+    holds,
     output_paths,
     parts_used,
+    read_record,
     record_path,
 )
 from extrutool.batch.plan import CACHE_FOLDER, Job, Plan, load_plan
@@ -351,13 +352,11 @@ def _published_since(job: Job, out: Path, started: float) -> bool:
     try:
         if record_file.stat().st_mtime < started:
             return False
-        recorded = json.loads(record_file.read_text(encoding="utf-8")).get("outputs", {})
-    except (OSError, ValueError, AttributeError):
+    except OSError:
         return False
+    recorded = read_record(record_file).get("outputs", {})
     targets = output_paths(job, out)
-    return set(recorded) == set(targets) and all(
-        path.is_file() and file_digest(path) == recorded[kind] for kind, path in targets.items()
-    )
+    return set(recorded) == set(targets) and all(holds(path, recorded[kind]) for kind, path in targets.items())
 
 
 class _WorkersDie(Exception):
